@@ -8,8 +8,10 @@ one step) is timed too. Rendering is the time inside `rendering.render` (TinyRen
 and the backdrop composite); everything else counts as outside it. What a process does
 once (meshes, texture files, backdrops) is done before timing and reported apart.
 Wall-clock and CPU time are both given: on a shared machine the CPU time is steadier.
+Worlds reuse pooled pybullet clients; a longer run reports peak memory before and after
+it, which stays flat only if reusing a client leaks nothing that adds up.
 
-    python -m bench.bench_sim [--episodes 40] [--out FILE]
+    python -m bench.bench_sim [--episodes 40] [--long-run 640] [--out FILE]
 
 VIMA-Bench takes about 1-3 s an episode on the same two cores; the anchor is 1 s.
 """
@@ -17,6 +19,7 @@ VIMA-Bench takes about 1-3 s an episode on the same two cores; the anchor is 1 s
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -118,9 +121,22 @@ def measure(run: Callable[[int], object], episodes: int) -> dict[str, float]:
     }
 
 
+def peak_memory_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def long_run(episodes: int) -> dict[str, float]:
+    """Peak memory before and after many episodes in one process (pooled clients reused)."""
+    before = peak_memory_mb()
+    for seed in range(episodes):
+        pick_and_place_episode(20_000 + seed)
+    return {"episodes": episodes, "peak_mb_before": round(before, 1), "peak_mb_after": round(peak_memory_mb(), 1)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--long-run", type=int, default=640)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     warm = warm_up()
@@ -132,6 +148,7 @@ def main() -> None:
         "warm_up_seconds": round(warm, 2),
         "reset_plus_3_pick_place": issue,
         "visual_manipulation_oracle": oracle,
+        "memory": long_run(args.long_run),
         "targets": {
             "speedup_at_least": TARGET_SPEEDUP,
             "outside_over_render_at_most": TARGET_OUTSIDE_OVER_RENDER,

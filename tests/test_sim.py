@@ -173,6 +173,20 @@ def test_same_seed_gives_identical_episodes() -> None:
         assert list(threads.map(_digest_in_child, [7, 7, 7])) == [episode_digest(first)] * 3
 
 
+def _digests_in_order(runs: list[tuple[str, int]]) -> dict[tuple[str, int], str]:
+    return {(task, seed): episode_digest(simulate_episode(task, seed, make_task(task).levels[0])) for task, seed in runs}
+
+
+def test_an_episode_does_not_depend_on_what_its_process_ran_before() -> None:
+    """Clients are reused with their shapes and textures kept: a scene must not notice."""
+    runs = [(task, 0) for task in sorted(TASKS)]
+    shuffled = [(task, seed) for task in reversed(sorted(TASKS)) for seed in (1, 0)]
+    with multiprocessing.get_context("spawn").Pool(1) as fresh, multiprocessing.get_context("spawn").Pool(1) as used:
+        first, later = fresh.apply_async(_digests_in_order, (runs,)), used.apply_async(_digests_in_order, (shuffled,))
+        first, later = first.get(), later.get()
+    assert all(later[run] == digest for run, digest in first.items())
+
+
 def test_oracle_succeeds_and_picks_on_the_dragged_object() -> None:
     for seed in range(10):
         episode = simulate_episode(TASK, seed)

@@ -113,7 +113,7 @@ def _slide_blade(world: World, start: np.ndarray, travel: np.ndarray, length: fl
     z = BLADE_HALF[2] + BLADE_LIFT
     blade = c.createMultiBody(
         baseMass=BLADE_MASS,
-        baseCollisionShapeIndex=c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=BLADE_HALF),
+        baseCollisionShapeIndex=c.cached("blade", lambda: c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=BLADE_HALF)),
         basePosition=(*start, z),
         baseOrientation=heading,
     )

@@ -9,6 +9,8 @@ ground box), and `rendering` draws the table and ground once, as a backdrop.
 
 from __future__ import annotations
 
+from functools import partial
+
 from llara_data.episode import SEG_GROUND, SEG_TABLE
 from llara_data.sim.bullet import BulletClient, pybullet
 
@@ -32,8 +34,10 @@ def add_floor(client: BulletClient) -> dict[int, int]:
     """
     body = client.createMultiBody(
         baseMass=0,
-        baseCollisionShapeIndex=client.createCollisionShape(pybullet.GEOM_PLANE),
-        baseVisualShapeIndex=client.createVisualShape(pybullet.GEOM_BOX, halfExtents=TABLE_HALF, rgbaColor=INVISIBLE),
+        baseCollisionShapeIndex=client.cached("floor collision", lambda: client.createCollisionShape(pybullet.GEOM_PLANE)),
+        baseVisualShapeIndex=client.cached(
+            "floor visual", lambda: client.createVisualShape(pybullet.GEOM_BOX, halfExtents=TABLE_HALF, rgbaColor=INVISIBLE)
+        ),
     )
     return {body: SEG_TABLE}
 
@@ -45,6 +49,7 @@ def draw_workspace(client: BulletClient) -> dict[int, int]:
         (GROUND_HALF, -1.5 * TABLE_THICKNESS, GROUND_RGBA, SEG_GROUND),
         (TABLE_HALF, -TABLE_THICKNESS / 2, TABLE_RGBA, SEG_TABLE),
     ):
-        visual = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+        make = partial(client.createVisualShape, pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba)
+        visual = client.cached(("workspace", seg_id), make)
         bodies[client.createMultiBody(baseMass=0, baseVisualShapeIndex=visual, basePosition=(*TABLE_CENTRE, z))] = seg_id
     return bodies

@@ -85,8 +85,6 @@ class World:
         self._client.setGravity(0, 0, GRAVITY)
         self._segmentation: dict[int, int] = {}
         self._objects: dict[int, PlacedObject] = {}
-        self._shapes: dict[str, tuple[int, int]] = {}  # shape name -> (collision, visual) ids
-        self._textures: dict[str, int] = {}  # texture name -> pybullet texture id
         self._next_id = FIRST_OBJECT_ID
         self.backdrop = rendering.WORKSPACE if with_table else rendering.BLANK
         if with_table:
@@ -160,26 +158,26 @@ class World:
         self._client.removeBody(placed.body)
 
     def _texture_id(self, name: str) -> int:
-        if name not in self._textures:
-            self._textures[name] = self._client.loadTexture(texture_file(name))
-        return self._textures[name]
+        c = self._client
+        return c.cached(("texture", name), lambda: c.loadTexture(texture_file(name)))
 
     def _shape_ids(self, shape: Shape) -> tuple[int, int]:
-        """pybullet (collision, visual) shape ids, made once per world and shape: bodies
+        """pybullet (collision, visual) shape ids, made once per client and shape: bodies
         share them, and each body gets its own colour or texture."""
-        if shape.name in self._shapes:
-            return self._shapes[shape.name]
         c = self._client
-        visual = c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=(1.0, 1.0, 1.0, 1.0), **_mesh_arguments(shape.name))
-        parts = shape.collision
+        visual = c.cached(
+            ("visual", shape.name),
+            lambda: c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=(1.0, 1.0, 1.0, 1.0), **_mesh_arguments(shape.name)),
+        )
+        return c.cached(("collision", shape.name), lambda: self._collision(shape.collision)), visual
+
+    def _collision(self, parts: tuple[BoxPart | CylinderPart | HullPart, ...]) -> int:
+        c = self._client
         if len(parts) == 1 and isinstance(parts[0], HullPart):
-            collision = c.createCollisionShape(pybullet.GEOM_MESH, vertices=list(parts[0].points))
-        elif len(parts) == 1 and isinstance(parts[0], BoxPart) and parts[0].position == (0.0, 0.0, 0.0):
-            collision = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=parts[0].half_extents)
-        else:
-            collision = self._compound(parts)
-        self._shapes[shape.name] = (collision, visual)
-        return collision, visual
+            return c.createCollisionShape(pybullet.GEOM_MESH, vertices=list(parts[0].points))
+        if len(parts) == 1 and isinstance(parts[0], BoxPart) and parts[0].position == (0.0, 0.0, 0.0):
+            return c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=parts[0].half_extents)
+        return self._compound(parts)
 
     def _compound(self, parts: tuple[BoxPart | CylinderPart | HullPart, ...]) -> int:
         c = self._client
