@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from pathlib import Path
 
 from prefect import flow, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
@@ -47,7 +46,7 @@ def commit_results(config: EvalConfig, results: list[EpisodeResult], started: da
 def evaluation(config: EvalConfig) -> EvalReport | Unanswered:
     """Evaluate a validated configuration; its rows become visible together at the end."""
     started = datetime.now(UTC)
-    with writer_lock(Path(config.warehouse)):
+    with writer_lock(config.warehouse):
         futures = {evaluate_unit.submit(config, t, p): (t, p) for t, p in config.units()}
         for future in as_completed(list(futures)):
             if not isinstance(unit := future.result(), Unanswered):

@@ -8,7 +8,6 @@ against these hints at run time, and needs them as real types.
 
 import re
 from datetime import UTC, datetime
-from pathlib import Path
 from typing import Any
 
 from prefect import flow, task
@@ -17,6 +16,7 @@ from prefect.cache_policies import NO_CACHE
 from prefect.futures import as_completed
 from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner, ThreadPoolTaskRunner
 
+from llara_data import storage
 from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
 from llara_data.importers import ImportSummary
@@ -35,50 +35,50 @@ from llara_data.warehouse.report import Section, composition
 
 
 @task(name="collect", cache_policy=NO_CACHE, task_run_name="collect-{shard.key}")
-def collect(shard: Shard, warehouse: Path) -> list[Attempt]:
+def collect(shard: Shard, warehouse: str) -> list[Attempt]:
     return collect_shard(shard, warehouse)
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
-def import_(unit: ImportUnit, warehouse: Path, run_id: str) -> ImportSummary:
+def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
     return import_unit(unit, warehouse, run_id)
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
-def annotate(mcap_paths: list[str], warehouse: Path, part: str, config: RunConfig, attempt: str) -> tuple[dict[str, int], Work]:
+def annotate(mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str) -> tuple[dict[str, int], Work]:
     return annotate_unit(mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt, config.code_version)
 
 
 @task(name="generate", cache_policy=NO_CACHE, task_run_name="generate-{dataset}")
-def generate(dataset: str, warehouse: Path, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work]:
+def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work]:
     return generate_unit(dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.code_version)
 
 
 @task(name="mix", cache_policy=NO_CACHE)
-def mix(warehouse: Path, config: RunConfig, attempt: str, generated: dict[str, Unit]) -> tuple[dict[str, int], Work]:
+def mix(warehouse: str, config: RunConfig, attempt: str, generated: dict[str, Unit]) -> tuple[dict[str, int], Work]:
     return mix_unit(warehouse, config.seed, config.run_id, attempt, config.code_version, generated)
 
 
 @task(name="publish", cache_policy=NO_CACHE)
 def publish(
-    warehouse: Path,
+    warehouse: str,
     config: RunConfig,
     attempt: str,
     started_at: datetime,
     status: str,
     counts: dict[str, int],
     units: dict[str, Unit],
-) -> Path:
+) -> str:
     return publish_run(warehouse, config, attempt, started_at, datetime.now(UTC), status, counts, units)
 
 
 @task(name="report", cache_policy=NO_CACHE)
-def report(warehouse: Path) -> list[Section]:
+def report(warehouse: str) -> list[Section]:
     return composition(warehouse)
 
 
 @task(name="audit", cache_policy=NO_CACHE)
-def audit(warehouse: Path, episode_ids: list[str], n: int, seed: int, out: Path) -> AuditResult:
+def audit(warehouse: str, episode_ids: list[str], n: int, seed: int, out: str) -> AuditResult:
     return audit_warehouse(warehouse, episodes=n, seed=seed, out=out, candidates=episode_ids)
 
 
@@ -94,7 +94,7 @@ def pipeline(config: RunConfig) -> dict[str, Any]:
     publishes only its `runs` row, with status "failed".
     """
     started_at = datetime.now(UTC)
-    warehouse = Path(config.warehouse)
+    warehouse = storage.location(config.warehouse)
     attempt = new_attempt()
     counts: dict[str, int] = {}
     work = Work()
@@ -112,12 +112,12 @@ def pipeline(config: RunConfig) -> dict[str, Any]:
     recording, audited = None, []
     if config.audit_episodes:
         result = audit(warehouse, episode_ids, config.audit_episodes, config.seed, audit_path(warehouse, config.run_id))
-        recording, audited = str(result.path.resolve()), result.episode_ids
+        recording, audited = result.path, result.episode_ids
         create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
         _progress("audit", len(audited), config.audit_episodes, "episodes")
     summary = {
         "run_id": config.run_id,
-        "warehouse": str(warehouse.resolve()),
+        "warehouse": warehouse,
         "episodes": counts.get("episodes", 0),
         "rejects": counts.get("rejects", 0) + counts.get("import_rejects", 0),
         "samples": samples,
@@ -136,7 +136,7 @@ def pipeline(config: RunConfig) -> dict[str, Any]:
 
 
 def _produce(
-    config: RunConfig, warehouse: Path, attempt: str, counts: dict[str, int], work: Work
+    config: RunConfig, warehouse: str, attempt: str, counts: dict[str, int], work: Work
 ) -> tuple[list[str], dict[str, int]]:
     """collect (or import) -> annotate -> generate -> mix, writing the attempt's files and
     skipping units whose inputs are unchanged; `counts` and `work` fill in as stages
@@ -166,10 +166,10 @@ def _produce(
         counts["mixture_rows"], counts["mix_done"] = sum(mixed.values()), mix_work.done
         work.add(mix_work)
         _progress("mix", len(mixed), len(mixed), "training mixtures")
-    return [Path(p).stem for p in sum(units.values(), [])], samples
+    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])], samples
 
 
-def _collect(config: RunConfig, warehouse: Path, counts: dict[str, int]) -> dict[str, list[str]]:
+def _collect(config: RunConfig, warehouse: str, counts: dict[str, int]) -> dict[str, list[str]]:
     """Simulate in waves until each task has its solved episodes; MCAP paths by shard key."""
     collection = Collection.start(config)
     wanted = config.episodes_per_task * len(config.tasks)
@@ -183,7 +183,7 @@ def _collect(config: RunConfig, warehouse: Path, counts: dict[str, int]) -> dict
     return {shard.key: paths for shard, paths in collection.shards()}
 
 
-def _import(config: RunConfig, warehouse: Path, attempt: str, counts: dict[str, int]) -> dict[str, list[str]]:
+def _import(config: RunConfig, warehouse: str, attempt: str, counts: dict[str, int]) -> dict[str, list[str]]:
     """Import every unit; MCAP paths by unit key, rejects written for the attempt."""
     units, rejects = plan_imports(config)
     futures = {import_.submit(unit, warehouse, config.run_id): unit for unit in units}

@@ -13,6 +13,7 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import NoReturn
 
+from llara_data import storage
 from llara_data.audit.cli import add_audit_arguments, cmd_audit
 from llara_data.config import DEFAULT_WAREHOUSE, ConfigError, RunConfig, load_file, validate
 from llara_data.policy.cli import add_eval_arguments, cmd_eval
@@ -64,7 +65,7 @@ def _add_run_flags(run: argparse.ArgumentParser) -> None:
         help="comma-separated datasets (default all eleven: inbc, dinbc, dinbc_l, loc, det, act, fut, spa, temp, rt2, "
         "rt2_image); dataset:variant for the ablations, e.g. inbc:no-history, inbc:single-step, rt2:d",
     )
-    run.add_argument("--warehouse", type=Path, help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")
+    run.add_argument("--warehouse", type=str, help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})")
     run.add_argument("--workers", type=int, help="parallel tasks (default 1)")
     run.add_argument("--runner", choices=("local", "dask"), help="local (default) or dask, through prefect-dask")
     run.add_argument("--address", dest="dask_address", help="Dask scheduler address for --runner dask, e.g. tcp://host:8786")
@@ -73,7 +74,7 @@ def _add_run_flags(run: argparse.ArgumentParser) -> None:
 
 
 def _add_import_flags(imp: argparse.ArgumentParser) -> None:
-    imp.add_argument("--warehouse", type=Path, help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")
+    imp.add_argument("--warehouse", type=str, help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})")
     imp.add_argument("--datasets", type=_csv, help="comma-separated datasets (default: all that apply)")
     imp.add_argument("--seed", type=int, help="template seed (default 0)")
     imp.add_argument("--workers", type=int, help="parallel tasks (default 1)")
@@ -103,7 +104,7 @@ def build_parser() -> Parser:
     serve.add_argument("--name", default="scheduled", help="deployment name (default scheduled)")
     _add_run_flags(serve)
     report = sub.add_parser("report", help="the composition report: episodes, samples, templates, lengths, objects")
-    report.add_argument("--warehouse", type=Path, default=DEFAULT_WAREHOUSE)
+    report.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
     report.add_argument("--format", choices=("table", "markdown"), default="table")
     export = sub.add_parser("export", help="export a dataset to a trainer's format")
     export_sub = export.add_subparsers(dest="target", required=True, parser_class=Parser)
@@ -112,14 +113,14 @@ def build_parser() -> Parser:
     llava.add_argument("--aux-config", help="a training mixture's auxiliary configuration: A, B, C, D, A* or D*")
     llava.add_argument("--out", type=Path, required=True, help="directory to create")
     llava.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
-    llava.add_argument("--warehouse", type=Path, default=DEFAULT_WAREHOUSE)
+    llava.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
     add_audit_arguments(sub.add_parser("audit", help="a Rerun recording of chosen episodes and their conversations"))
     add_eval_arguments(sub.add_parser("eval", help="score a policy in the simulator: success per task and partition (L1-L4)"))
     check = sub.add_parser("check", help="re-derive every answer from the boxes and actions tables; list mismatches")
-    check.add_argument("--warehouse", type=Path, default=DEFAULT_WAREHOUSE)
+    check.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
     sql = sub.add_parser("sql", help="a read-only SQL query over the warehouse")
     sql.add_argument("statement", help='e.g. "SELECT dataset, count(*) FROM conversations GROUP BY 1"')
-    sql.add_argument("--warehouse", type=Path, default=DEFAULT_WAREHOUSE)
+    sql.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
     sql.add_argument("--format", choices=FORMATS, default="table")
     return parser
 
@@ -150,12 +151,13 @@ def _checked_config(args: argparse.Namespace) -> RunConfig:
         config = _run_config(args)
     except ConfigError as exc:
         fail(str(exc))
-    warehouse = Path(config.warehouse)
+    warehouse = config.warehouse
     try:
         check_writable(warehouse)
-    except OSError as exc:
-        fail(f"warehouse {warehouse} is not writable: {exc.strerror or exc}")
-    return replace(config, warehouse=str(warehouse.resolve()))
+        warehouse = storage.location(warehouse)
+    except (OSError, ValueError) as exc:
+        fail(f"warehouse {warehouse} is not writable: {getattr(exc, 'strerror', None) or exc}")
+    return replace(config, warehouse=warehouse)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -297,6 +299,11 @@ def main(argv: list[str] | None = None) -> int:
         "report": cmd_report,
         "export": cmd_export,
     }
+    if getattr(args, "warehouse", None) is not None:  # a path or URL, checked before any command runs
+        try:
+            args.warehouse = storage.location(args.warehouse)
+        except ValueError as exc:
+            fail(str(exc))
     return commands[args.command](args)
 
 

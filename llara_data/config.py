@@ -14,7 +14,7 @@ from pathlib import Path
 
 from llara_data.ids import stable_id
 
-DEFAULT_WAREHOUSE = Path("warehouse/data")
+DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_data.storage`)
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
 PARTITIONS = ("L1", "L2", "L3", "L4")
@@ -45,7 +45,7 @@ class RunConfig:
     audit_episodes: int = 3
     box_convention: str = "llara"
     templates_dir: str | None = None
-    warehouse: str = str(DEFAULT_WAREHOUSE)
+    warehouse: str = DEFAULT_WAREHOUSE
     workers: int = 1
     runner: str = "local"  # "local" (threads for 1 worker, else a process pool) or "dask"
     dask_address: str | None = None  # a running Dask scheduler, e.g. tcp://10.0.0.5:8786

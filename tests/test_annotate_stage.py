@@ -27,8 +27,8 @@ def _shrink_top_mask(topic: str, log_time: int, data: bytes) -> bytes:
 
 
 def test_bad_files_are_rejected_with_reasons_and_good_ones_annotated(tmp_path: Path) -> None:
-    good = write_episode(make_episode(0), tmp_path / "good.mcap")
-    source = write_episode(make_episode(1), tmp_path / "source.mcap")
+    good = Path(write_episode(make_episode(0), tmp_path / "good.mcap"))
+    source = Path(write_episode(make_episode(1), tmp_path / "source.mcap"))
     truncated = tmp_path / "truncated.mcap"
     truncated.write_bytes(source.read_bytes()[: source.stat().st_size // 2])
     garbage = tmp_path / "garbage.mcap"

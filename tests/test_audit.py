@@ -118,7 +118,7 @@ def _archetypes_by_entity(path: Path) -> dict[str, set[str]]:
 @pytest.fixture(scope="module")
 def audit_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("audit") / "audit.rrd"
-    return write_audit([_fixture(), _fixture("sim-visual_manipulation-8", seed=1)], out)
+    return Path(write_audit([_fixture(), _fixture("sim-visual_manipulation-8", seed=1)], out))
 
 
 def test_rrd_verifies(audit_file: Path) -> None:
@@ -184,7 +184,7 @@ def test_failure_leaves_no_file(tmp_path: Path) -> None:
 
 
 def test_failure_keeps_the_previous_file(tmp_path: Path) -> None:
-    out = write_audit([_fixture()], tmp_path / "audit.rrd")
+    out = Path(write_audit([_fixture()], tmp_path / "audit.rrd"))
     before = out.read_bytes()
     with pytest.raises(ValueError, match="twice"):
         write_audit([_fixture(), _fixture()], out)

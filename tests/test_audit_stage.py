@@ -43,8 +43,7 @@ def _build(warehouse: Path, mcap_dir: Path | None = None) -> list[str]:
                 eid = episode_id("sim", task, partition, seed)
                 episode = replace(make_episode(seed), task=task, partition=partition)
                 path = (mcap_dir / f"{eid}.mcap") if mcap_dir else mcap_path(warehouse, task, eid)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                paths.append(str(write_episode(episode, path)))
+                paths.append(write_episode(episode, path))
                 ids.append(eid)
     annotate_shard(paths, warehouse, "p0", "run")
     conversations = []
@@ -104,7 +103,7 @@ def test_sampling_spreads_over_tasks_then_partitions(warehouse) -> None:
 def test_audit_by_count_writes_a_verified_recording_under_the_warehouse(warehouse) -> None:
     wh, ids = warehouse
     result = audit_warehouse(wh, episodes=3, seed=1)
-    assert result.path.parent == wh / "audit" and result.path.suffix == ".rrd"
+    assert Path(result.path).parent == wh / "audit" and result.path.endswith(".rrd")
     assert len(result.episode_ids) == 3 and set(result.episode_ids) <= set(ids)
     assert result.samples == {"inbc": 6, "loc": 6}
     verify = subprocess.run([str(RERUN), "rrd", "verify", str(result.path)], capture_output=True, text=True, timeout=120)
@@ -127,7 +126,7 @@ def test_audit_by_id_and_prefix(warehouse) -> None:
     wh, ids = warehouse
     result = audit_warehouse(wh, episode_ids=[ids[4]])
     assert result.episode_ids == [ids[4]]
-    assert result.path == wh / "audit" / f"episode-{ids[4]}.rrd"
+    assert result.path == str(wh / "audit" / f"episode-{ids[4]}.rrd")
     assert _roots(result.path) == {ids[4]}
     prefixed = audit_warehouse(wh, episode_ids=[ids[5][:6], ids[5]], out=wh / "p.rrd")
     assert prefixed.episode_ids == [ids[5]]
@@ -170,18 +169,15 @@ def test_bad_requests_and_empty_warehouse(warehouse, tmp_path: Path) -> None:
 def test_flow_call_audits_only_the_runs_episodes(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
     result = audit_warehouse(wh, episodes=5, seed=0, out=tmp_path / "run.rrd", candidates=ids[:3])
-    assert result.path == tmp_path / "run.rrd" and sorted(result.episode_ids) == sorted(ids[:3])
+    assert result.path == str(tmp_path / "run.rrd") and sorted(result.episode_ids) == sorted(ids[:3])
 
 
-def test_mcap_is_found_by_the_layout_when_its_recorded_path_is_relative(tmp_path: Path, monkeypatch) -> None:
-    monkeypatch.chdir(tmp_path)
-    wh = Path("wh")
-    ids = _build(wh)  # mcap_path rows are relative to tmp_path
-    assert not Path(read_table(wh, "episodes").column("mcap_path")[0].as_py()).is_absolute()
-    elsewhere = tmp_path / "elsewhere"
-    elsewhere.mkdir()
-    monkeypatch.chdir(elsewhere)
-    result = audit_warehouse(tmp_path / "wh", episode_ids=[ids[0]])
+def test_mcap_is_found_by_the_layout_when_the_warehouse_moved(tmp_path: Path) -> None:
+    ids = _build(tmp_path / "wh")
+    recorded = Path(read_table(tmp_path / "wh", "episodes").column("mcap_path")[0].as_py())
+    assert recorded.is_absolute() and recorded.is_relative_to(tmp_path / "wh")
+    (tmp_path / "wh").rename(tmp_path / "moved")
+    result = audit_warehouse(tmp_path / "moved", episode_ids=[ids[0]])
     assert result.episode_ids == [ids[0]]
 
 

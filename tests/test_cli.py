@@ -29,6 +29,9 @@ def llara(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
         (["run", "--config", "missing.toml"], "cannot read config file"),
         (["sql", "DROP VIEW episodes"], "read-only"),
         (["sql", "SELECT 1"], "no warehouse"),
+        (["run", "--warehouse", "nosuchfs://bucket/wh"], "unknown filesystem nosuchfs://"),
+        (["sql", "SELECT 1", "--warehouse", "nosuchfs://bucket/wh"], "unknown filesystem nosuchfs://"),
+        (["report", "--warehouse", "nosuchfs://bucket/wh"], "unknown filesystem nosuchfs://"),
         (["frobnicate"], "invalid choice"),
     ],
 )
@@ -57,7 +60,16 @@ def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path) -
     assert "Traceback" not in output and "ERROR" not in output and "database is locked" not in output
     assert "Samples per dataset:" in result.stdout and "llara-data sql" in result.stdout
     assert (tmp_path / "warehouse" / "data" / "llara.duckdb").is_file()
-    sql = llara("sql", "SELECT dataset, count(*) AS n FROM conversations GROUP BY 1 ORDER BY 1", "--format", "csv", cwd=tmp_path)
+    by_url = f"file://{tmp_path}/warehouse/data"  # a file:// URL is the local directory
+    sql = llara(
+        "sql",
+        "SELECT dataset, count(*) AS n FROM conversations GROUP BY 1 ORDER BY 1",
+        "--format",
+        "csv",
+        "--warehouse",
+        by_url,
+        cwd=tmp_path,
+    )
     assert sql.returncode == 0, sql.stderr
     lines = sql.stdout.strip().splitlines()
     assert lines[0] == "dataset,n" and [line.split(",")[0] for line in lines[1:]] == sorted(DATASETS)

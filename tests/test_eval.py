@@ -212,13 +212,25 @@ def test_evaluate_commits_both_tables_and_a_recording(tmp_path: Path) -> None:
     again = evaluate(config)  # a second run adds its own rows
     assert again.run_id != report.run_id
     assert query(tmp_path, "SELECT count(DISTINCT run_id), count(*) FROM eval_episodes")[1] == [(2, 8)]
-    assert report.recording is not None and report.recording.is_file()
+    assert report.recording is not None and Path(report.recording).is_file()
     ids = [r[0] for r in query(tmp_path, f"SELECT episode_id FROM eval_episodes WHERE run_id = '{report.run_id}'")[1]]
     logged = {eid: _logged_texts(report.recording, f"/{episode_root(eid)}/conversations/eval") for eid in ids}
     recorded = [eid for eid, texts in logged.items() if texts]
     assert len(recorded) == 2  # record=1 per task and partition
     text = logged[recorded[0]][0]
     assert "###### GPT" in text and "\\<p\\>" in text and "executed" in text
+
+
+def test_evaluate_into_a_warehouse_at_an_fsspec_url(tmp_path: Path, monkeypatch) -> None:
+    from llara_data import storage
+
+    monkeypatch.chdir(tmp_path)
+    url = f"memory://llara-eval-{tmp_path.name}/warehouse"
+    report = evaluate(EvalConfig(tasks=(TASK,), partitions=("L1",), episodes=2, warehouse=url, record=1))
+    assert (report.episodes, report.solved) == (2, 2)
+    assert query(url, "SELECT n_episodes, n_success FROM eval_runs")[1] == [(2, 2)]
+    assert report.recording.startswith(storage.location(url) + "/audit/") and storage.is_file(report.recording)
+    assert list(tmp_path.iterdir()) == []  # nothing of it on the local disk
 
 
 def test_a_unit_and_its_results_travel_to_worker_processes() -> None:

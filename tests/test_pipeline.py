@@ -105,3 +105,34 @@ def test_a_process_pool_and_a_dask_cluster_of_two_give_the_same_rows(run, harnes
     run_pipeline(other)
     for name in ("boxes", "actions", "conversations"):
         assert read_table(tmp_path, name).equals(read_table(Path(config.warehouse), name)), name
+
+
+def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path, monkeypatch) -> None:
+    """`memory://` stands for an object store (no rename, no flock, reached only through
+    fsspec); one worker, so the flow's tasks share the process that holds it."""
+    from llara_data import storage
+    from llara_data.export.llava import export_llava
+    from llara_data.warehouse.report import composition
+
+    monkeypatch.chdir(tmp_path)
+    config, _ = run
+    url = f"memory://llara-e2e-{tmp_path.name}/warehouse"
+    remote = RunConfig(**{**config.__dict__, "warehouse": url, "workers": 1, "audit_episodes": 1})
+    summary = run_pipeline(remote)
+    for name in ("frames", "boxes", "actions", "conversations", "mixtures"):
+        assert read_table(url, name).equals(read_table(config.warehouse, name)), name
+    episodes = read_table(url, "episodes")
+    assert episodes.drop_columns(["mcap_path"]).equals(read_table(config.warehouse, "episodes").drop_columns(["mcap_path"]))
+    assert all(p.startswith(storage.location(url) + "/mcap/") for p in episodes.column("mcap_path").to_pylist())
+    assert composition(url) == composition(config.warehouse)
+    assert check_warehouse(url) == []
+    with storage.local_copy(summary["recording"]) as recording:
+        verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
+        assert verify.returncode == 0, verify.stdout + verify.stderr
+    exported = export_llava(url, "inbc", tmp_path / "remote")
+    local = export_llava(config.warehouse, "inbc", tmp_path / "local")
+    assert (exported.samples, exported.images) == (local.samples, local.images)
+    assert (tmp_path / "remote" / "llava.json").read_text() == (tmp_path / "local" / "llava.json").read_text()
+    again = run_pipeline(remote)["work"]
+    assert (again["simulated"], again["annotated"], again["generated"], again["mixed"]) == (0, 0, 0, 0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["local", "remote"]  # nothing of the warehouse on disk

@@ -24,6 +24,11 @@ from llara_data.record import McapEpisodeError, read_episode, read_episode_meta,
 RERUN = Path(sys.executable).parent / "rerun"
 
 
+def recorded(episode: Episode, path: Path) -> Path:
+    """`write_episode`, its location as a Path (it returns a string: a path or a URL)."""
+    return Path(write_episode(episode, path))
+
+
 def _view(rng: np.random.Generator, ids: tuple[int, ...]) -> View:
     rgb = rng.integers(0, 256, (128, 256, 3), dtype=np.uint8)
     segm = np.zeros((128, 256), np.uint8)
@@ -136,7 +141,7 @@ def assert_one_line_error(path: Path, match: str) -> None:
 def test_round_trip(tmp_path: Path, n_actions: int) -> None:
     episode = make_episode(n_actions)
     path = write_episode(episode, tmp_path / "sub" / "episode.mcap")
-    assert path == tmp_path / "sub" / "episode.mcap"
+    assert path == str(tmp_path / "sub" / "episode.mcap")
     back = read_episode(path)
     assert_episodes_equal(episode, back)
     assert all(isinstance(v, float) for v in back.actions[0].pose0_position)
@@ -144,22 +149,22 @@ def test_round_trip(tmp_path: Path, n_actions: int) -> None:
 
 def test_meta(tmp_path: Path) -> None:
     episode = make_episode(2)
-    meta = read_episode_meta(write_episode(episode, tmp_path / "e.mcap"))
+    meta = read_episode_meta(recorded(episode, tmp_path / "e.mcap"))
     assert meta["objects"] == episode.objects
     assert meta["n_steps"] == 2 and meta["seed"] == 0 and meta["success"] is True
     assert meta["source_path"] == episode.source_path and meta["prompt"] == episode.prompt
 
 
 def test_deterministic_bytes(tmp_path: Path) -> None:
-    first = write_episode(make_episode(2, seed=3), tmp_path / "a.mcap").read_bytes()
-    second = write_episode(make_episode(2, seed=3), tmp_path / "b.mcap").read_bytes()
+    first = recorded(make_episode(2, seed=3), tmp_path / "a.mcap").read_bytes()
+    second = recorded(make_episode(2, seed=3), tmp_path / "b.mcap").read_bytes()
     assert first == second
-    assert first != write_episode(make_episode(2, seed=4), tmp_path / "c.mcap").read_bytes()
+    assert first != recorded(make_episode(2, seed=4), tmp_path / "c.mcap").read_bytes()
 
 
 def test_camera_geometry_matches_vima(tmp_path: Path) -> None:
     """Calibration and camera transforms project table points where VIMA's frames show them."""
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
     poses = {t.child_frame_id: t for t in map(FrameTransform.FromString, messages(path, "/tf"))}
     assert {"camera_front", "camera_top", "object_5", "object_6"} <= poses.keys()
 
@@ -189,7 +194,7 @@ def test_camera_geometry_matches_vima(tmp_path: Path) -> None:
 
 @pytest.mark.skipif(not RERUN.exists(), reason="rerun CLI not installed next to this Python")
 def test_rerun_reads_the_file(tmp_path: Path) -> None:
-    path = write_episode(make_episode(2), tmp_path / "e.mcap")
+    path = recorded(make_episode(2), tmp_path / "e.mcap")
     run = lambda *args: subprocess.run([str(RERUN), *args], capture_output=True, text=True, timeout=120)  # noqa: E731
     check = run("mcap", "check", str(path))
     assert check.returncode == 0, check.stdout + check.stderr
@@ -207,7 +212,7 @@ def test_missing_file(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("keep", [0.5, 0.999])
 def test_truncated(tmp_path: Path, keep: float) -> None:
-    data = write_episode(make_episode(), tmp_path / "e.mcap").read_bytes()
+    data = recorded(make_episode(), tmp_path / "e.mcap").read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(len(data) * keep)])
     assert_one_line_error(cut, "truncated")
@@ -217,7 +222,7 @@ def test_garbage(tmp_path: Path) -> None:
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes())
     assert_one_line_error(junk, "not an MCAP file")
-    good = write_episode(make_episode(), tmp_path / "e.mcap").read_bytes()
+    good = recorded(make_episode(), tmp_path / "e.mcap").read_bytes()
     middle = len(good) // 2
     flipped = tmp_path / "flipped.mcap"
     flipped.write_bytes(good[:middle] + bytes(b ^ 0xFF for b in good[middle : middle + 64]) + good[middle + 64 :])
@@ -228,7 +233,7 @@ def test_garbage(tmp_path: Path) -> None:
 
 
 def test_missing_episode_topic(tmp_path: Path) -> None:
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
     bad = rewrite(path, tmp_path / "bad.mcap", lambda topic, t, data: None if topic == "/episode" else data)
     assert_one_line_error(bad, "missing required topic /episode")
     with pytest.raises(McapEpisodeError, match="missing required topic /episode"):
@@ -236,13 +241,13 @@ def test_missing_episode_topic(tmp_path: Path) -> None:
 
 
 def test_missing_front_image(tmp_path: Path) -> None:
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
     bad = rewrite(path, tmp_path / "bad.mcap", lambda topic, t, data: None if topic == "/camera/front/image" else data)
     assert_one_line_error(bad, "missing required topic /camera/front/image")
 
 
 def test_mismatched_mask_size(tmp_path: Path) -> None:
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
 
     def shrink(topic: str, log_time: int, data: bytes) -> bytes:
         if topic != "/camera/top/segmentation" or log_time == 0:
@@ -266,7 +271,7 @@ def test_mismatched_mask_size(tmp_path: Path) -> None:
     ],
 )
 def test_bad_image_payload(tmp_path: Path, payload: CompressedImage | None, match: str) -> None:
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
     mask = messages(path, "/camera/front/segmentation")[0]  # a valid PNG of the wrong mode
     replacement = payload.SerializeToString() if payload else mask
     bad = rewrite(path, tmp_path / "bad.mcap", lambda topic, t, data: replacement if topic == "/camera/front/image" else data)
@@ -274,7 +279,7 @@ def test_bad_image_payload(tmp_path: Path, payload: CompressedImage | None, matc
 
 
 def test_inconsistent_observation_count(tmp_path: Path) -> None:
-    path = write_episode(make_episode(1), tmp_path / "e.mcap")
+    path = recorded(make_episode(1), tmp_path / "e.mcap")
     no_last_step = rewrite(
         path, tmp_path / "short.mcap", lambda topic, t, data: None if topic.startswith("/camera/") and t > 0 else data
     )
@@ -289,17 +294,17 @@ def test_failed_write_leaves_nothing(tmp_path: Path) -> None:
     episode = make_episode(2)
     episode.actions[1].pose1_position = (0.5, float("nan"), 0.0)
     with pytest.raises(ValueError, match="not finite"):
-        write_episode(episode, tmp_path / "e.mcap")
+        recorded(episode, tmp_path / "e.mcap")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_failed_write_keeps_existing_file(tmp_path: Path) -> None:
-    path = write_episode(make_episode(), tmp_path / "e.mcap")
+    path = recorded(make_episode(), tmp_path / "e.mcap")
     before = path.read_bytes()
     episode = make_episode()
     episode.observations[1].views["top"].segm = np.zeros((64, 128), np.uint8)
     with pytest.raises(ValueError, match="segmentation must be"):
-        write_episode(episode, path)
+        recorded(episode, path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["e.mcap"]
 
@@ -308,13 +313,13 @@ def test_write_rejects_bad_episodes(tmp_path: Path) -> None:
     episode = make_episode()
     episode.observations.pop()
     with pytest.raises(ValueError, match="one more observation than actions"):
-        write_episode(episode, tmp_path / "e.mcap")
+        recorded(episode, tmp_path / "e.mcap")
     episode = make_episode()
     episode.prompt_assets = {"bad/name": episode.prompt_assets["dragged_obj"]}
     with pytest.raises(ValueError, match="prompt asset name"):
-        write_episode(episode, tmp_path / "e.mcap")
+        recorded(episode, tmp_path / "e.mcap")
     episode = make_episode()
     del episode.observations[1].views["top"]
     with pytest.raises(ValueError, match="observation 1 has views"):
-        write_episode(episode, tmp_path / "e.mcap")
+        recorded(episode, tmp_path / "e.mcap")
     assert list(tmp_path.iterdir()) == []

@@ -25,14 +25,14 @@ def llara(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([CLI, *args], capture_output=True, text=True, timeout=600, env=os.environ.copy())
 
 
-def _uncommitted(warehouse: Path) -> list[Path]:
+def _uncommitted(warehouse: Path) -> list[str]:
     """Part files of an attempt that the manifest does not list."""
     current = {f for files in (load_manifest(warehouse) or {}).values() for f in files}
     return [
         p
         for name in SCHEMAS
         for p in part_files(warehouse, name)
-        if split_name(p)[1] is not None and str(p.relative_to(warehouse)) not in current
+        if split_name(p)[1] is not None and Path(p).relative_to(warehouse).as_posix() not in current
     ]
 
 
@@ -41,7 +41,7 @@ def _new_mcap(warehouse: Path, before: set[Path]) -> bool:
 
 
 def _uncommitted_in(warehouse: Path, table: str) -> bool:
-    return any(p.relative_to(warehouse).parts[0] == table for p in _uncommitted(warehouse))
+    return any(Path(p).relative_to(warehouse).parts[0] == table for p in _uncommitted(warehouse))
 
 
 @pytest.mark.parametrize("stage", ["collect", "annotate", "generate"])

@@ -103,7 +103,7 @@ def test_an_uncommitted_attempt_is_invisible_and_cleared_by_the_next_commit(ware
     commit(warehouse, "20990101T000000000001x2")  # the next run commits nothing of its own
     publish_views(warehouse)
     assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
-    assert not [p for name in SCHEMAS for p in part_files(warehouse, name) if killed in p.name]
+    assert not [p for name in SCHEMAS for p in part_files(warehouse, name) if killed in Path(p).name]
 
 
 def test_a_commit_supersedes_a_shard_and_removes_the_old_file(warehouse: Path) -> None:
@@ -116,7 +116,7 @@ def test_a_commit_supersedes_a_shard_and_removes_the_old_file(warehouse: Path) -
     commit(warehouse, attempt)
     publish_views(warehouse)
     assert sorted(query(warehouse, "SELECT episode_id FROM episodes ORDER BY 1")[1]) == [("ep1",), ("ep7",)]
-    names = sorted(p.name for p in part_files(warehouse, "episodes"))
+    names = sorted(Path(p).name for p in part_files(warehouse, "episodes"))
     assert names == [f"part-p0.{attempt}.parquet", "part-p1.parquet"]
 
 

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
+from llara_data import storage
 from llara_data.audit.viewer import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_WEB_PORT
 from llara_data.config import DEFAULT_WAREHOUSE
 
@@ -54,10 +55,10 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     )  # fmt: skip
     parser.add_argument(
         "--warehouse",
-        type=Path,
+        type=str,
         default=DEFAULT_WAREHOUSE,
         metavar="DIR",
-        help=f"warehouse directory (default {DEFAULT_WAREHOUSE})",
+        help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})",
     )
     parser.add_argument("--out", type=Path, metavar="FILE", help="the .rrd to write (default <warehouse>/audit/<name>.rrd)")
     view = parser.add_mutually_exclusive_group()
@@ -116,11 +117,13 @@ def cmd_audit(args: argparse.Namespace) -> int:
         _fail(str(exc))
     except OSError as exc:
         _fail(f"cannot write the recording: {exc.strerror or exc} ({exc.filename or args.out})")
-    path = result.path.resolve()
+    path = result.path
     samples = ", ".join(f"{k} {v}" for k, v in result.samples.items()) or "none"
     print(f"Audit:     {path}")
     print(f"Episodes:  {len(result.episodes)} ({', '.join(result.episode_ids)})")
     print(f"Samples:   {samples}")
+    if (args.spawn or args.serve) and storage.is_remote(path):
+        _fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")
     if args.spawn:
         return _spawn(path)
     if args.serve:
@@ -129,7 +132,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     return 0
 
 
-def _spawn(path: Path) -> int:
+def _spawn(path: str) -> int:
     from llara_data.audit.viewer import spawn_viewer
 
     try:
@@ -140,7 +143,7 @@ def _spawn(path: Path) -> int:
     return 0
 
 
-def _serve(path: Path, web_port: int, grpc_port: int, bind: str) -> int:
+def _serve(path: str, web_port: int, grpc_port: int, bind: str) -> int:
     from llara_data.audit.viewer import start_web_viewer, stop
 
     try:

@@ -41,6 +41,8 @@ import colorsys
 import math
 import os
 import re
+import shutil
+import tempfile
 import uuid
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
@@ -51,6 +53,7 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from llara_data import storage
 from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint
 from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Episode, PromptAsset
 
@@ -104,20 +107,23 @@ def dataset_sort_key(dataset: str) -> tuple[int, str]:
 
 def write_audit(
     items: Iterable[AuditEpisode],
-    out: Path,
+    out: str | Path,
     application_id: str = "llara-data",
     recording_name: str | None = None,
-) -> Path:
-    """Log every item to one `.rrd` at `out`, with the default blueprint, and return `out`.
+) -> str:
+    """Log every item to one `.rrd` at `out` (a local path or an fsspec URL), with the
+    default blueprint, and return its location.
 
-    The file is written under a temporary name in the same directory and renamed once the
-    recording is flushed and closed, so `out` is either the old file or a complete new one.
-    Items are consumed one at a time, so a lazy iterable keeps only one episode in memory.
+    The file is written under a temporary name (beside `out`, or in a local scratch
+    directory for a remote `out`) and moved into place once the recording is flushed and
+    closed, so `out` is either the old file or a complete new one. Items are consumed one
+    at a time, so a lazy iterable keeps only one episode in memory.
     """
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    loc = storage.location(out)
+    scratch = Path(tempfile.mkdtemp(prefix="llara-audit-")) if storage.is_remote(loc) else Path(loc).parent
+    scratch.mkdir(parents=True, exist_ok=True)
     # Not mkstemp: the sink creates the file itself, with the usual permissions (mkstemp's are 0600).
-    tmp = out.with_name(f".{out.name}.{os.getpid()}.{uuid.uuid4().hex}.tmp")
+    tmp = scratch / f".{storage.basename(loc)}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
     rec = rr.RecordingStream(application_id)
     try:
         rec.set_log_time_enabled(False)
@@ -135,12 +141,15 @@ def write_audit(
         rec.send_blueprint(audit_blueprint(layouts), make_active=True, make_default=True)
         rec.flush()
         rec.disconnect()  # closes the file sink, which writes the footer
-        os.replace(tmp, out)
+        storage.put(tmp, loc)
     except BaseException:
         rec.disconnect()
         tmp.unlink(missing_ok=True)
         raise
-    return out
+    finally:
+        if storage.is_remote(loc):
+            shutil.rmtree(scratch, ignore_errors=True)
+    return loc
 
 
 def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:

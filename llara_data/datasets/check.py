@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
+from llara_data import storage
 from llara_data.datasets.bc import SINGLE_STEP, moved_name, state_at
 from llara_data.datasets.dinbc_l import DEFAULT_DESCRIBER, DESCRIBE, reference_image
 from llara_data.datasets.inputs import EpisodeTables, Row, load_episodes
@@ -198,17 +198,19 @@ def check_rows(
             yield Mismatch(row["sample_id"], row["dataset"], row["episode_id"], row["frame"], problem)
 
 
-def check_warehouse(warehouse: Path, attempt: str | None = None, describer: Describer = DEFAULT_DESCRIBER) -> list[Mismatch]:
+def check_warehouse(
+    warehouse: str | Path, attempt: str | None = None, describer: Describer = DEFAULT_DESCRIBER
+) -> list[Mismatch]:
     """Every mismatch between the stored conversations and the boxes and actions tables
     (the current files, or with `attempt` that run attempt's); empty when all agree.
     `describer` must be the one the run used for dinbc_l's descriptions."""
     files = files_as_of(warehouse, "conversations", attempt)
-    by_shard: dict[str, list[Path]] = defaultdict(list)
+    by_shard: dict[str, list[str]] = defaultdict(list)
     for f in files:
         by_shard[shard_of(split_name(f)[0])].append(f)
     mismatches: list[Mismatch] = []
     for shard, shard_files in sorted(by_shard.items()):
         episodes = load_episodes(warehouse, shard, attempt)
-        rows = pa.concat_tables([pq.read_table(f, partitioning=None) for f in shard_files], promote_options="default")
+        rows = pa.concat_tables([storage.read_parquet(f, partitioning=None) for f in shard_files], promote_options="default")
         mismatches.extend(check_rows(rows.to_pylist(), episodes, describer))
     return mismatches

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
-import pyarrow.parquet as pq
 
+from llara_data import storage
 from llara_data.warehouse.manifest import files_as_of, split_name
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.tables import SCHEMAS
@@ -77,7 +77,7 @@ def group_episodes(tables: dict[str, list[Row]]) -> list[EpisodeTables]:
     return out
 
 
-def load_episodes(warehouse: Path, part: str | None = None, attempt: str | None = None) -> list[EpisodeTables]:
+def load_episodes(warehouse: str | Path, part: str | None = None, attempt: str | None = None) -> list[EpisodeTables]:
     """The episodes (all, or one part's) in episode-id order, with their rows; with
     `attempt`, those a running attempt wrote and has not committed yet."""
     return group_episodes({name: read_table(warehouse, name, part, attempt).to_pylist() for name in INPUT_TABLES})
@@ -87,11 +87,11 @@ class ShardReader:
     """One shard's episodes at a time, for a pass over many shards: each table's files
     are listed once (current files, or one attempt's), not once per shard."""
 
-    def __init__(self, warehouse: Path, attempt: str | None = None) -> None:
-        self.files: dict[str, dict[str, list[Path]]] = {}
+    def __init__(self, warehouse: str | Path, attempt: str | None = None) -> None:
+        self.files: dict[str, dict[str, list[str]]] = {}
         for name in INPUT_TABLES:
             files = files_as_of(warehouse, name, attempt)
-            by_shard: dict[str, list[Path]] = defaultdict(list)
+            by_shard: dict[str, list[str]] = defaultdict(list)
             for f in files:
                 by_shard[split_name(f)[0]].append(f)
             self.files[name] = by_shard
@@ -100,6 +100,6 @@ class ShardReader:
         """The shard's episodes in episode-id order (none if it has no files)."""
         tables = {}
         for name in INPUT_TABLES:
-            parts = [pq.read_table(f, schema=SCHEMAS[name], partitioning=None) for f in self.files[name].get(part, [])]
+            parts = [storage.read_parquet(f, schema=SCHEMAS[name], partitioning=None) for f in self.files[name].get(part, [])]
             tables[name] = pa.concat_tables(parts).to_pylist() if parts else []
         return group_episodes(tables)

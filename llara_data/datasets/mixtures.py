@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
-import pyarrow.parquet as pq
 
+from llara_data import storage
 from llara_data.datasets.registry import MAIN_DATASETS
 from llara_data.datasets.samples import TRAJECTORY
 from llara_data.ids import stable_seed
@@ -50,13 +50,13 @@ def table_index(table: pa.Table) -> Index:
     return lambda dataset: table.filter(pc.equal(table["dataset"], dataset)).select(INDEX_COLUMNS)
 
 
-def warehouse_index(warehouse: Path, attempt: str | None = None) -> Index:
+def warehouse_index(warehouse: str | Path, attempt: str | None = None) -> Index:
     """An index reading one dataset's files at a time (current files, or one attempt's)."""
     files = files_as_of(warehouse, "conversations", attempt)
 
     def read(dataset: str) -> pa.Table:
-        mine = [f for f in files if f.parent.name == f"dataset={dataset}"]
-        tables = [pq.read_table(f, columns=INDEX_COLUMNS, partitioning=None) for f in mine]
+        mine = [f for f in files if storage.basename(storage.parent(f)) == f"dataset={dataset}"]
+        tables = [storage.read_parquet(f, columns=INDEX_COLUMNS, partitioning=None) for f in mine]
         return pa.concat_tables(tables) if tables else pa.table({c: pa.array([], pa.string()) for c in INDEX_COLUMNS})
 
     return read
@@ -115,7 +115,7 @@ def part_of(config: str) -> str:
 
 
 def write_mixtures(
-    warehouse: Path, seed: int, run_id: str, attempt: str | None = None, ratios: Mapping[str, float] | None = None
+    warehouse: str | Path, seed: int, run_id: str, attempt: str | None = None, ratios: Mapping[str, float] | None = None
 ) -> dict[str, int]:
     """Build every mixture from the warehouse's conversations and write the `mixtures`
     table, one part per config; returns rows per config."""

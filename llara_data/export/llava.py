@@ -17,6 +17,7 @@ from pathlib import Path
 import duckdb
 import pyarrow.parquet as pq
 
+from llara_data import storage
 from llara_data.warehouse.manifest import current_files
 from llara_data.warehouse.sql import SqlError, connect
 
@@ -54,20 +55,21 @@ def _selection(con: duckdb.DuckDBPyConnection, dataset: str, aux_config: str | N
     return sql, [config]
 
 
-def _write_images(warehouse: Path, con: duckdb.DuckDBPyConnection, selection: str, params: list[str], images: Path) -> int:
+def _write_images(warehouse: str | Path, con: duckdb.DuckDBPyConnection, selection: str, params: list[str], images: Path) -> int:
     """Write each image the samples name, streaming the frames files a row batch at a time
     (DuckDB would materialise the image bytes of a join)."""
     needed = {r[0] for r in con.execute(f"SELECT DISTINCT unnest(images) FROM ({selection})", params).fetchall()}
     count = 0
     for path in current_files(warehouse, "frames"):
-        for batch in pq.ParquetFile(path).iter_batches(batch_size=IMAGE_BATCH_ROWS, columns=["image"]):
-            for image in batch.column("image").to_pylist():
-                if image["path"] in needed:
-                    target = images / image["path"]
-                    target.parent.mkdir(parents=True, exist_ok=True)
-                    target.write_bytes(image["bytes"])
-                    needed.discard(image["path"])
-                    count += 1
+        with storage.open_read(path) as handle:
+            for batch in pq.ParquetFile(handle).iter_batches(batch_size=IMAGE_BATCH_ROWS, columns=["image"]):
+                for image in batch.column("image").to_pylist():
+                    if image["path"] in needed:
+                        target = images / image["path"]
+                        target.parent.mkdir(parents=True, exist_ok=True)
+                        target.write_bytes(image["bytes"])
+                        needed.discard(image["path"])
+                        count += 1
     return count
 
 
@@ -90,7 +92,7 @@ def _write_json(con: duckdb.DuckDBPyConnection, selection: str, params: list[str
 
 
 def export_llava(
-    warehouse: Path, dataset: str, out: Path, aux_config: str | None = None, overwrite: bool = False
+    warehouse: str | Path, dataset: str, out: Path, aux_config: str | None = None, overwrite: bool = False
 ) -> ExportSummary:
     """Write `<out>/llava.json` and `<out>/images/` for a dataset, or for a dataset's
     training mixture with auxiliary configuration `aux_config` (A, B, C, D, A*, D*).

@@ -144,7 +144,7 @@ def iter_coco_episodes(annotations: str | Path, images: str | Path) -> Iterator[
             yield Rejected(str(path), str(exc))
 
 
-def import_coco(annotations: str | Path, images: str | Path, warehouse: Path, run_id: str) -> ImportSummary:
+def import_coco(annotations: str | Path, images: str | Path, warehouse: str | Path, run_id: str) -> ImportSummary:
     """Import every image of the COCO file into `<warehouse>/mcap/coco/<episode_id>.mcap`;
     returns the files written and the `rejects` rows (the caller writes those)."""
     return record_results(iter_coco_episodes(annotations, images), warehouse, run_id)

@@ -65,7 +65,7 @@ def reject_row(source_path: str, reason: str, run_id: str) -> dict[str, str]:
     return {"source_path": source_path, "stage": IMPORT_STAGE, "reason": reason, "run_id": run_id}
 
 
-def record_results(results: Iterable[ImportResult], warehouse: Path, run_id: str) -> ImportSummary:
+def record_results(results: Iterable[ImportResult], warehouse: str | Path, run_id: str) -> ImportSummary:
     """Write each imported episode to `<warehouse>/mcap/<task>/<episode_id>.mcap` and collect
     the rejects. An episode the MCAP writer refuses (ValueError) is rejected too; an
     OSError (disk full, no permission) is not about the input and propagates."""

@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
+from llara_data import storage
 from llara_data.config import DEFAULT_WAREHOUSE
 
 if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-data --help` stays quick
@@ -73,7 +74,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
         help=f"openai: retries of a timeout, connection error, 429 or 5xx (default {DEFAULT_RETRIES})")  # fmt: skip
     add("--max-tokens", type=int, default=DEFAULT_MAX_TOKENS, metavar="N",
         help=f"openai: longest answer in tokens (default {DEFAULT_MAX_TOKENS})")  # fmt: skip
-    add("--warehouse", type=Path, default=DEFAULT_WAREHOUSE, metavar="DIR",
+    add("--warehouse", type=str, default=DEFAULT_WAREHOUSE, metavar="DIR",
         help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")  # fmt: skip
     add("--out", type=Path, metavar="FILE.rrd", help="the recording (default <warehouse>/audit/eval-<run_id>.rrd)")
     add("--record", type=int, default=3, metavar="N", help="episodes per task and partition in the recording (default 3; 0 none)")
@@ -146,12 +147,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
         config = validate(_config(args))
     except ConfigError as exc:
         _fail(str(exc))
-    warehouse = Path(config.warehouse)
+    warehouse = config.warehouse
     try:
         check_writable(warehouse)
-    except OSError as exc:
-        _fail(f"warehouse {warehouse} is not writable: {exc.strerror or exc}")
-    config = replace(config, warehouse=str(warehouse.resolve()))
+        warehouse = storage.location(warehouse)
+    except (OSError, ValueError) as exc:
+        _fail(f"warehouse {warehouse} is not writable: {getattr(exc, 'strerror', None) or exc}")
+    config = replace(config, warehouse=warehouse)
     for key, value in PREFECT_DEFAULTS.items():
         os.environ.setdefault(key, value)
     from flows.evaluate import run_evaluation

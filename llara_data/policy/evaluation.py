@@ -19,6 +19,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+from llara_data import storage
 from llara_data.config import DEFAULT_WAREHOUSE, PARTITIONS, ConfigError
 from llara_data.ids import stable_id
 from llara_data.policy.interface import Detector, Policy
@@ -55,7 +56,7 @@ class EvalConfig:
     action_prompt: str | None = None  # None, "random" or a pool index
     templates_dir: str | None = None
     box_convention: str = "llara"
-    warehouse: str = str(DEFAULT_WAREHOUSE)
+    warehouse: str = DEFAULT_WAREHOUSE
     out: str | None = None  # the .rrd; default <warehouse>/audit/eval-<run_id>.rrd
     record: int = 3  # episodes per task and partition in the recording
     workers: int = 1
@@ -175,12 +176,12 @@ class EvalReport:
     """What an evaluation committed: enough for the CLI's output and the Prefect artifact."""
 
     run_id: str
-    warehouse: Path
+    warehouse: str | Path
     table: SuccessTable
     episodes: int
     solved: int
     unparsed_steps: int
-    recording: Path | None
+    recording: str | None
 
     def markdown(self) -> str:
         """The success table and where everything went."""
@@ -198,7 +199,7 @@ def run_row(
     started: datetime,
     table: SuccessTable,
     results: Sequence[EpisodeResult],
-    recording: Path | None,
+    recording: str | None,
 ) -> dict[str, Any]:
     """The `eval_runs` row."""
     settings = config.policy.settings()
@@ -229,10 +230,10 @@ def run_row(
 def finish(config: EvalConfig, results: Sequence[EpisodeResult], started: datetime) -> EvalReport:
     """Write the recording, then commit both tables at once and republish the views. The
     caller holds the warehouse's writer lock."""
-    warehouse = Path(config.warehouse)
+    warehouse = storage.location(config.warehouse)
     run_id = stable_id("eval", config.to_json(), started.isoformat())
     table = SuccessTable.of(results, config.partitions)
-    out = Path(config.out) if config.out else audit_path(warehouse, f"eval-{run_id}")
+    out = config.out or audit_path(warehouse, f"eval-{run_id}")
     recording = write_recording(results, out, run_id)
     attempt = new_attempt()
     write_rows(warehouse, "eval_runs", [run_row(config, run_id, started, table, results, recording)], run_id, attempt)
@@ -257,7 +258,7 @@ def evaluate(config: EvalConfig, policy: Policy | None = None, progress: Callabl
         config = replace(config, policy=PolicySpec(f"{type(policy).__module__}:{type(policy).__qualname__}"))
     config = validate(config, check_policy=policy is None)
     started = datetime.now(UTC)
-    with writer_lock(Path(config.warehouse)):
+    with writer_lock(config.warehouse):
         results: list[EpisodeResult] = []
         for task, partition in config.units():
             unit = run_unit(config, task, partition, policy)

@@ -186,7 +186,7 @@ def audit_item(r: EpisodeResult) -> AuditEpisode:
     return AuditEpisode(r.episode, r.episode_id, _boxes(r.episode_id, r.episode), actions, conversations)
 
 
-def write_recording(results: Iterable[EpisodeResult], out: Path, run_id: str) -> Path | None:
+def write_recording(results: Iterable[EpisodeResult], out: str | Path, run_id: str) -> str | None:
     """The recorded episodes as one `.rrd` at `out`; None (and no file) when none was recorded."""
     recorded = [r for r in results if r.episode is not None]
     if not recorded:

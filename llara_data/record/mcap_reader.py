@@ -26,6 +26,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.well_known import MessageEncoding
 from PIL import Image
 
+from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.record import layout
 
@@ -61,9 +62,8 @@ def read_episode(path: str | Path) -> Episode:
     topic, a mask whose size differs from its image, or observation/action counts that
     disagree.
     """
-    path = Path(path)
-    with _input_errors(path):
-        return _EpisodeReader(path).episode()
+    with _input_errors(str(path)):
+        return _EpisodeReader(str(path)).episode()
 
 
 def read_episode_meta(path: str | Path) -> dict[str, Any]:
@@ -72,13 +72,12 @@ def read_episode_meta(path: str | Path) -> dict[str, Any]:
     Cheap enough for listing many files: only the chunks holding those two topics are read.
     Raises McapEpisodeError like `read_episode`.
     """
-    path = Path(path)
-    with _input_errors(path):
-        return _EpisodeReader(path).meta()
+    with _input_errors(str(path)):
+        return _EpisodeReader(str(path)).meta()
 
 
 @contextmanager
-def _input_errors(path: Path) -> Iterator[None]:
+def _input_errors(path: str) -> Iterator[None]:
     """Report library errors on bad input as McapEpisodeError naming the file."""
     try:
         yield
@@ -91,10 +90,10 @@ def _input_errors(path: Path) -> Iterator[None]:
 class _EpisodeReader:
     """One pass over one file, collecting messages by topic, then checks and assembly."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: str) -> None:
         self.path = path
         try:
-            data = path.read_bytes()
+            data = storage.read_bytes(storage.location(path))
         except FileNotFoundError:
             self.fail("file not found")
         except OSError as exc:

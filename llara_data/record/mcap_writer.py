@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
-import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO, Any
@@ -28,21 +26,23 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 from PIL import Image
 
+from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, PromptAsset, View
 from llara_data.record import layout
 
 
-def write_episode(episode: Episode, path: str | Path) -> Path:
-    """Write `episode` to `path` atomically and return the path.
+def write_episode(episode: Episode, path: str | Path) -> str:
+    """Write `episode` to `path` (a local path or an fsspec URL) atomically; returns its location.
 
-    The file is written under a temporary name in the same directory, fsynced and then
-    renamed over `path`, so a crash or an invalid episode never leaves a partial file;
-    an existing file at `path` stays untouched unless the write succeeds.
+    Locally the file is written under a temporary name in the same directory, fsynced and
+    then renamed over `path`; remotely it is uploaded whole (`llara_data.storage`). So a
+    crash or an invalid episode never leaves a partial file, and an existing file at
+    `path` stays untouched unless the write succeeds.
     Raises ValueError for an episode that cannot be recorded (bad image shape or dtype,
     NaN pose, names unfit for topics, observation count not len(actions) + 1, views that
     differ between observations or lack "front").
     """
-    path = Path(path)
+    loc = storage.location(path)
     if len(episode.observations) != len(episode.actions) + 1:
         raise ValueError(
             f"episode has {len(episode.observations)} observations for {len(episode.actions)} "
@@ -54,33 +54,9 @@ def write_episode(episode: Episode, path: str | Path) -> Path:
     for step, observation in enumerate(episode.observations):
         if observation.views.keys() != views:
             raise ValueError(f"observation {step} has views {list(observation.views)}, observation 0 has {list(views)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            _write(episode, stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-    return path
-
-
-def _fsync_dir(directory: Path) -> None:
-    """Make the rename itself durable (POSIX); a no-op where directories cannot be opened."""
-    try:
-        dir_fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(dir_fd)
-    except OSError:
-        pass
-    finally:
-        os.close(dir_fd)
+    with storage.open_atomic(loc) as stream:
+        _write(episode, stream)
+    return loc
 
 
 class _EpisodeWriter:

@@ -16,7 +16,7 @@ TABLES = ("episodes", "objects", "prompt_assets", "frames", "boxes", "actions")
 
 
 def annotate_shard(
-    mcap_paths: list[str], warehouse: Path, part: str, run_id: str, convention: str = "llara", attempt: str | None = None
+    mcap_paths: list[str], warehouse: str | Path, part: str, run_id: str, convention: str = "llara", attempt: str | None = None
 ) -> dict[str, int]:
     """Rows per table written for the shard (as files of `attempt`, for its commit);
     unreadable files become `rejects` rows."""
@@ -39,7 +39,7 @@ def annotate_shard(
 
 
 def annotate_unit(
-    mcap_paths: list[str], warehouse: Path, part: str, run_id: str, convention: str, attempt: str, code_version: str
+    mcap_paths: list[str], warehouse: str | Path, part: str, run_id: str, convention: str, attempt: str, code_version: str
 ) -> tuple[dict[str, int], Work]:
     """`annotate_shard`, skipped when the shard's MCAP files and the code are unchanged
     since the last commit; returns the row counts and the unit's key for the next run."""

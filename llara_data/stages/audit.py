@@ -17,6 +17,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from llara_data import storage
 from llara_data.audit.recording import AuditEpisode, dataset_sort_key, write_audit
 from llara_data.ids import stable_id, stable_seed
 from llara_data.record import read_episode
@@ -33,7 +34,7 @@ LIST_IDS_HINT = 'llara-data sql "SELECT episode_id, task, partition, n_steps FRO
 class AuditResult:
     """What an audit wrote: enough for a run summary, a Prefect artifact or a CLI line."""
 
-    path: Path
+    path: str  # the recording's location: a local path or a URL
     episodes: list[dict[str, Any]]  # in recording order: episode_id, task, partition, seed, n_steps, success
     samples: dict[str, int] = field(default_factory=dict)  # conversations in the recording, per dataset
     datasets: list[str] | None = None  # the dataset filter asked for (None: every dataset)
@@ -106,7 +107,7 @@ def sample_episodes(episodes: list[dict], n: int, seed: int) -> list[dict]:
     return chosen
 
 
-def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: Path) -> list[dict]:
+def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: str | Path) -> list[dict]:
     """The episodes asked for by id (or a unique prefix of at least 4 characters), in the order
     asked, each once. Raises ValueError naming every id that matches none, or several."""
     by_id = {e["episode_id"]: e for e in episodes}
@@ -142,14 +143,14 @@ def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: Path) ->
     return chosen
 
 
-def choose_episodes(episodes: list[dict], n: int, seed: int, wanted: Sequence[str], warehouse: Path) -> list[dict]:
+def choose_episodes(episodes: list[dict], n: int, seed: int, wanted: Sequence[str], warehouse: str | Path) -> list[dict]:
     """The episodes asked for by id, then `n` more sampled (`sample_episodes`) from the rest."""
     asked = resolve_ids(episodes, wanted, warehouse)
     taken = {e["episode_id"] for e in asked}
     return asked + sample_episodes([e for e in episodes if e["episode_id"] not in taken], n, seed)
 
 
-def _read(warehouse: Path, name: str, attempt: str | None) -> pa.Table:
+def _read(warehouse: str | Path, name: str, attempt: str | None) -> pa.Table:
     """A table's current rows, or with `attempt` the rows that run attempt wrote (not yet committed)."""
     return read_table(warehouse, name, attempt=attempt) if attempt else read_table(warehouse, name)
 
@@ -165,15 +166,14 @@ def _rows_by_episode(table: pa.Table, ids: Sequence[str]) -> dict[str, list[dict
     return grouped
 
 
-def _mcap_file(warehouse: Path, row: dict) -> Path:
-    """The episode's MCAP file: its recorded path (absolute, or relative to where the run was
-    started), else where the warehouse layout puts it (for a warehouse moved or opened from
-    another working directory)."""
-    recorded = Path(row["mcap_path"]) if row.get("mcap_path") else None
-    candidates = [recorded] if recorded is not None else []
+def _mcap_file(warehouse: str | Path, row: dict) -> str:
+    """The episode's MCAP file: its recorded location (absolute, or relative to where the run
+    was started), else where the warehouse layout puts it (for a warehouse moved or opened
+    from another working directory)."""
+    candidates = [row["mcap_path"]] if row.get("mcap_path") else []
     candidates.append(mcap_path(warehouse, row["task"], row["episode_id"]))
     for path in candidates:
-        if path.is_file():
+        if storage.is_file(path):
             return path
     tried = ", ".join(str(p) for p in candidates)
     raise ValueError(f"episode {row['episode_id']}: its MCAP file is missing (looked at {tried})")
@@ -188,13 +188,13 @@ def default_audit_name(episode_ids: Sequence[str], datasets: Sequence[str] | Non
 
 
 def audit_warehouse(
-    warehouse: Path,
+    warehouse: str | Path,
     *,
     episodes: int | None = None,
     episode_ids: Sequence[str] = (),
     datasets: Sequence[str] | None = None,
     seed: int = 0,
-    out: Path | None = None,
+    out: str | Path | None = None,
     candidates: Sequence[str] | None = None,
     attempt: str | None = None,
     recording_name: str | None = None,
@@ -208,7 +208,7 @@ def audit_warehouse(
     ValueError with a one-line message for anything the caller asked wrongly: no episodes in
     the warehouse, an unknown or ambiguous id, an unknown dataset, a negative count.
     """
-    warehouse = Path(warehouse)
+    warehouse = storage.location(warehouse)
     if episodes is None:
         episodes = 0 if episode_ids else DEFAULT_EPISODES
     if episodes < 0:
@@ -251,7 +251,7 @@ def audit_warehouse(
                 conversations=talks[eid],
             )
 
-    target = Path(out) if out is not None else audit_path(warehouse, default_audit_name(ids, wanted_datasets))
+    target = str(out) if out is not None else audit_path(warehouse, default_audit_name(ids, wanted_datasets))
     name = recording_name or f"llara-data audit: {len(ids)} episode(s)" + (
         f", {', '.join(wanted_datasets)}" if wanted_datasets else ""
     )
@@ -265,7 +265,7 @@ def audit_warehouse(
     )
 
 
-def _check_datasets(conversations: pa.Table, datasets: Sequence[str] | None, warehouse: Path) -> list[str] | None:
+def _check_datasets(conversations: pa.Table, datasets: Sequence[str] | None, warehouse: str | Path) -> list[str] | None:
     """The dataset filter, checked against the datasets the warehouse holds (None: no filter)."""
     if datasets is None:
         return None

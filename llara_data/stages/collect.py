@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from llara_data import storage
 from llara_data.config import RunConfig, Shard, shards_of
 from llara_data.ids import episode_id
 from llara_data.record.mcap_reader import read_episode_meta
@@ -38,19 +39,19 @@ class Attempt:
     simulated: bool  # False when an earlier run had already recorded it
 
 
-def collect_shard(shard: Shard, warehouse: Path) -> list[Attempt]:
+def collect_shard(shard: Shard, warehouse: str | Path) -> list[Attempt]:
     """Simulate and record the shard's seeds; a seed already recorded (same task, partition
     and seed, hence the same episode id) is read back instead of simulated again."""
     attempts = []
     for seed in shard.seeds:
         path = mcap_path(warehouse, shard.task, episode_id("sim", shard.task, shard.partition, seed))
-        if path.is_file():
+        if storage.is_file(path):
             success, simulated = bool(read_episode_meta(path)["success"]), False
         else:
             episode = simulate_episode(shard.task, seed, shard.partition)
             write_episode(episode, path)
             success, simulated = episode.success, True
-        attempts.append(Attempt(shard.task, seed, str(path), success, simulated))
+        attempts.append(Attempt(shard.task, seed, path, success, simulated))
     return attempts
 
 

@@ -22,7 +22,7 @@ from llara_data.warehouse.parquet import write_rows
 
 def generate_datasets(
     names: Sequence[str],
-    warehouse: Path,
+    warehouse: str | Path,
     parts: list[str],
     seed: int,
     run_id: str,
@@ -45,7 +45,13 @@ def generate_datasets(
 
 
 def generate_dataset(
-    dataset: str, warehouse: Path, parts: list[str], seed: int, run_id: str, templates_dir: str | None, attempt: str | None = None
+    dataset: str,
+    warehouse: str | Path,
+    parts: list[str],
+    seed: int,
+    run_id: str,
+    templates_dir: str | None,
+    attempt: str | None = None,
 ) -> int:
     """Samples written for one dataset (or `dataset:variant` option set)."""
     return generate_datasets([dataset], warehouse, parts, seed, run_id, templates_dir, attempt)[dataset]
@@ -57,7 +63,7 @@ def _pools_digest(templates: Templates, names: Sequence[str]) -> str:
 
 def generate_unit(
     dataset: str,
-    warehouse: Path,
+    warehouse: str | Path,
     annotate_keys: dict[str, str],
     seed: int,
     run_id: str,

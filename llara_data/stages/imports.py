@@ -35,7 +35,7 @@ def plan_imports(config: RunConfig) -> tuple[list[ImportUnit], list[dict[str, st
     return units, [reject_row(r.source_path, r.reason, config.run_id) for r in rejected]
 
 
-def import_unit(unit: ImportUnit, warehouse: Path, run_id: str) -> ImportSummary:
+def import_unit(unit: ImportUnit, warehouse: str | Path, run_id: str) -> ImportSummary:
     """Write the unit's episodes to MCAP; bad inputs come back as `rejects` rows."""
     if unit.coco is not None:
         return import_coco(unit.coco[0], unit.coco[1], warehouse, run_id)

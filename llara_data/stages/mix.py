@@ -13,7 +13,7 @@ NAME = "mix"
 
 
 def mix_unit(
-    warehouse: Path, seed: int, run_id: str, attempt: str, code_version: str, generated: dict[str, Unit]
+    warehouse: str | Path, seed: int, run_id: str, attempt: str, code_version: str, generated: dict[str, Unit]
 ) -> tuple[dict[str, int], Work]:
     """Rows per mixture; skipped when the dataset units it is built on are unchanged."""
     previous = load_units(warehouse)

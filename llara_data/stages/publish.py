@@ -19,7 +19,7 @@ COMPLETED, FAILED = "completed", "failed"
 
 
 def publish_run(
-    warehouse: Path,
+    warehouse: str | Path,
     config: RunConfig,
     attempt: str,
     started_at: datetime,
@@ -27,8 +27,8 @@ def publish_run(
     status: str,
     counts: dict[str, int],
     units: dict[str, dict] | None = None,
-) -> Path:
-    """The path of `llara.duckdb` after committing this attempt (and, for a completed run,
+) -> str:
+    """The location of `llara.duckdb` after committing this attempt (and, for a completed run,
     the keys of the units of work it did or kept)."""
     row = {
         "run_id": config.run_id,

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from llara_data import storage
 from llara_data.ids import stable_id
 
 Unit = dict[str, Any]  # {"key": str, ...what the unit produced, for a skipped re-run}
@@ -23,7 +24,7 @@ Unit = dict[str, Any]  # {"key": str, ...what the unit produced, for a skipped r
 def file_digest(path: str | Path) -> str:
     """sha-256 of a file's bytes."""
     digest = hashlib.sha256()
-    with open(path, "rb") as handle:
+    with storage.open_read(storage.location(path)) as handle:
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()

@@ -1,14 +1,13 @@
 """Atomic Parquet writes: a reader sees a table file whole or not at all.
 
-Each file is written under a hidden temporary name in its final directory and renamed;
-the commit syncs the disk once before it makes a run's files current. A run names its
-files by its attempt, so they stay invisible until the run commits them
-(`llara_data.warehouse.manifest`).
+Each file is written atomically (`storage.open_atomic`: a temporary name and a rename on
+a local disk, one whole upload on an object store); the commit syncs a local disk once
+before it makes a run's files current. A run names its files by its attempt, so they
+stay invisible until the run commits them (`llara_data.warehouse.manifest`).
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from llara_data import storage
 from llara_data.warehouse.manifest import files_as_of, split_name
 from llara_data.warehouse.tables import PARTITIONS, SCHEMAS, with_hf_features
 
@@ -23,22 +23,16 @@ ROW_GROUP_ROWS = {"frames": 512}  # image rows are large; text rows are small
 DEFAULT_ROW_GROUP_ROWS = 64 * 1024
 
 
-def atomic_write_table(table: pa.Table, path: Path, row_group_rows: int) -> Path:
-    """Write one Parquet file at `path` by way of a temporary name and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as handle:
-            pq.write_table(table, handle, row_group_size=row_group_rows, compression="zstd")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
+def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int) -> str:
+    """Write one Parquet file at `loc`, atomically."""
+    with storage.open_atomic(loc) as handle:
+        pq.write_table(table, handle, row_group_size=row_group_rows, compression="zstd")
+    return loc
 
 
 def write_rows(
-    warehouse: Path, name: str, rows: Iterable[Mapping[str, Any]], part: str, attempt: str | None = None
-) -> list[Path]:
+    warehouse: str | Path, name: str, rows: Iterable[Mapping[str, Any]], part: str, attempt: str | None = None
+) -> list[str]:
     """Write a table's rows as `<warehouse>/<name>/[col=value/]part-<part>[.<attempt>].parquet`.
 
     Rows are split by the table's hive partition columns; `part` names the unit of work
@@ -57,17 +51,16 @@ def write_rows(
     else:
         groups[()] = table
     written = []
+    root = storage.location(warehouse)
     for key, group in groups.items():
-        directory = warehouse / name
-        for column, value in zip(keys, key, strict=True):
-            directory = directory / f"{column}={value}"
-        path = directory / (f"part-{part}.{attempt}.parquet" if attempt else f"part-{part}.parquet")
+        directories = [f"{column}={value}" for column, value in zip(keys, key, strict=True)]
+        filename = f"part-{part}.{attempt}.parquet" if attempt else f"part-{part}.parquet"
         rows_per_group = ROW_GROUP_ROWS.get(name, DEFAULT_ROW_GROUP_ROWS)
-        written.append(atomic_write_table(group, path, rows_per_group))
+        written.append(atomic_write_table(group, storage.join(root, name, *directories, filename), rows_per_group))
     return written
 
 
-def read_table(warehouse: Path, name: str, part: str | None = None, attempt: str | None = None) -> pa.Table:
+def read_table(warehouse: str | Path, name: str, part: str | None = None, attempt: str | None = None) -> pa.Table:
     """Rows of one table with its schema: the current files (all, or one part's), or with
     `attempt` the files that run attempt wrote and has not committed yet."""
     files = files_as_of(warehouse, name, attempt)
@@ -75,4 +68,4 @@ def read_table(warehouse: Path, name: str, part: str | None = None, attempt: str
         files = [f for f in files if split_name(f)[0] == part]
     if not files:
         return SCHEMAS[name].empty_table()
-    return pa.concat_tables([pq.read_table(f, schema=SCHEMAS[name], partitioning=None) for f in files])
+    return pa.concat_tables([storage.read_parquet(f, schema=SCHEMAS[name], partitioning=None) for f in files])

@@ -52,7 +52,7 @@ class Section:
     rows: list[tuple[Any, ...]]
 
 
-def composition(warehouse: Path) -> list[Section]:
+def composition(warehouse: str | Path) -> list[Section]:
     """Every section of the report, in order."""
     return [Section(title, *query(warehouse, sql)) for title, sql in SECTIONS.items()]
 

@@ -10,7 +10,8 @@ from typing import Any
 
 import duckdb
 
-from llara_data.warehouse.views import DATABASE_NAME
+from llara_data import storage
+from llara_data.warehouse.views import DATABASE_NAME, create_views
 
 READ_STATEMENTS = {"SELECT", "EXPLAIN", "PRAGMA"}
 FORMATS = ("table", "csv", "json")
@@ -30,17 +31,28 @@ def _statement_kinds(query: str) -> list[str]:
     return [s.type.name for s in statements]
 
 
-def connect(warehouse: Path) -> duckdb.DuckDBPyConnection:
-    """A read-only connection to the warehouse database, quiet (no progress bar)."""
-    database = warehouse / DATABASE_NAME
-    if not database.is_file():
-        raise SqlError(f"no warehouse at {warehouse} (no {DATABASE_NAME}); run `llara-data run` first")
-    con = duckdb.connect(str(database), read_only=True)
+def connect(warehouse: str | Path) -> duckdb.DuckDBPyConnection:
+    """A connection to the warehouse's views, quiet (no progress bar): the database file,
+    read-only, for a local warehouse; for a remote one, the same views made in memory over
+    its URLs, read through its fsspec filesystem (so no DuckDB extension is needed)."""
+    try:
+        root = storage.location(warehouse)
+        database = storage.join(root, DATABASE_NAME)
+        found = storage.is_file(database)
+    except (OSError, ValueError) as exc:
+        raise SqlError(f"cannot read warehouse {warehouse}: {exc}".splitlines()[0]) from None
+    if not found:
+        raise SqlError(f"no warehouse at {root} (no {DATABASE_NAME}); run `llara-data run` first")
+    if not storage.is_remote(root):
+        con = duckdb.connect(database, read_only=True)
+    else:
+        con = duckdb.connect()
+        create_views(root, con)
     con.execute("SET enable_progress_bar = false")
     return con
 
 
-def query(warehouse: Path, sql: str) -> tuple[list[str], list[tuple[Any, ...]]]:
+def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[tuple[Any, ...]]]:
     """Run a reading statement; anything that would write is refused before it runs."""
     for kind in _statement_kinds(sql):
         if kind not in READ_STATEMENTS:

@@ -1,17 +1,20 @@
 """`llara.duckdb`: one view per table over its current Parquet files, written atomically.
 
-Views list the files of the last commit by absolute path, so the database works from any
-working directory and never shows an uncommitted run; a table with no files yet gets an
-empty view of the right columns, so every documented table exists.
+Views list the files of the last commit by absolute path or URL, so the database works
+from any working directory and never shows an uncommitted run; a table with no files yet
+gets an empty view of the right columns, so every documented table exists. A remote
+warehouse gets the database file too (for DuckDB clients that read its URLs themselves);
+`llara-data sql` rebuilds the same views in memory there (`sql.connect`).
 """
 
 from __future__ import annotations
 
-import os
+import tempfile
 from pathlib import Path
 
 import duckdb
 
+from llara_data import storage
 from llara_data.warehouse.manifest import current_files
 from llara_data.warehouse.tables import PARTITIONS, SCHEMAS
 
@@ -22,11 +25,11 @@ def _sql_string(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
 
 
-def view_sql(warehouse: Path, name: str, con: duckdb.DuckDBPyConnection) -> str:
+def view_sql(warehouse: str | Path, name: str, con: duckdb.DuckDBPyConnection) -> str:
     """The CREATE VIEW statement for one table."""
     files = current_files(warehouse, name)
     if files:
-        listed = ", ".join(_sql_string(str(f.resolve())) for f in files)
+        listed = ", ".join(_sql_string(f) for f in files)
         hive = "true" if name in PARTITIONS else "false"
         return (
             f"CREATE OR REPLACE VIEW {name} AS SELECT * FROM read_parquet([{listed}], "
@@ -39,21 +42,29 @@ def view_sql(warehouse: Path, name: str, con: duckdb.DuckDBPyConnection) -> str:
     return f"CREATE OR REPLACE VIEW {name} AS SELECT {columns} WHERE false"
 
 
-def publish_views(warehouse: Path) -> Path:
-    """(Re)write `<warehouse>/llara.duckdb` with a view per table; atomic by rename."""
-    final = warehouse / DATABASE_NAME
-    tmp = warehouse / f".{DATABASE_NAME}.{os.getpid()}.tmp"
-    tmp.unlink(missing_ok=True)
-    try:
-        con = duckdb.connect(str(tmp))
+def create_views(warehouse: str | Path, con: duckdb.DuckDBPyConnection) -> None:
+    """A view per table, in `con` (DuckDB reads the files as it makes a view: a remote
+    warehouse's filesystem is registered with `con` for that)."""
+    root = storage.location(warehouse)
+    if storage.is_remote(root):
+        con.register_filesystem(storage.filesystem(root))
+    for name in SCHEMAS:
+        con.execute(view_sql(root, name, con))
+
+
+def publish_views(warehouse: str | Path) -> str:
+    """(Re)write `<warehouse>/llara.duckdb` with a view per table; atomic by rename (or by
+    one upload)."""
+    root = storage.location(warehouse)
+    scratch_dir = None if storage.is_remote(root) else root  # a local rename stays on one disk
+    with tempfile.TemporaryDirectory(prefix=".views-", dir=scratch_dir) as scratch:
+        database = Path(scratch) / DATABASE_NAME
+        con = duckdb.connect(str(database))
         try:
-            for name in SCHEMAS:
-                con.execute(view_sql(warehouse, name, con))
+            create_views(root, con)
             con.execute("CHECKPOINT")
         finally:
             con.close()
-        os.replace(tmp, final)
-    finally:
-        tmp.unlink(missing_ok=True)
-        Path(f"{tmp}.wal").unlink(missing_ok=True)
+        final = storage.join(root, DATABASE_NAME)
+        storage.put(database, final)
     return final
