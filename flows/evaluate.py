@@ -1,5 +1,7 @@
 """The evaluation flow: one task per task x partition, then one that commits the results,
-and the success table as Prefect artifacts. Thin orchestration over `llara_data.policy`.
+and the success table as Prefect artifacts. Thin orchestration over `llara_data.policy`;
+with several workers, the units run in the run's worker processes (`flows.workers`: the
+simulator holds the GIL).
 
 A policy that cannot answer at all is the user's to fix, not a crash: its unit returns the
 error instead of raising (Prefect would log a traceback), nothing is committed, and
@@ -14,8 +16,9 @@ from prefect import flow, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import as_completed
-from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner, ThreadPoolTaskRunner
+from prefect.task_runners import ThreadPoolTaskRunner
 
+from flows.workers import call, worker_processes
 from llara_data.policy.evaluation import EvalConfig, EvalReport, finish, run_unit, unit_line
 from llara_data.policy.interface import PolicyError
 from llara_data.policy.loop import EpisodeResult
@@ -32,7 +35,7 @@ class Unanswered:
 @task(name="evaluate", cache_policy=NO_CACHE, task_run_name="eval-{task_name}-{partition}")
 def evaluate_unit(config: EvalConfig, task_name: str, partition: str) -> list[EpisodeResult] | Unanswered:
     try:
-        return run_unit(config, task_name, partition)
+        return call(run_unit, config, task_name, partition)
     except PolicyError as exc:
         return Unanswered(str(exc))
 
@@ -46,7 +49,7 @@ def commit_results(config: EvalConfig, results: list[EpisodeResult], started: da
 def evaluation(config: EvalConfig) -> EvalReport | Unanswered:
     """Evaluate a validated configuration; its rows become visible together at the end."""
     started = datetime.now(UTC)
-    with writer_lock(config.warehouse):
+    with writer_lock(config.warehouse), worker_processes(config.workers):
         futures = {evaluate_unit.submit(config, t, p): (t, p) for t, p in config.units()}
         for future in as_completed(list(futures)):
             if not isinstance(unit := future.result(), Unanswered):
@@ -62,15 +65,10 @@ def evaluation(config: EvalConfig) -> EvalReport | Unanswered:
     return report
 
 
-def task_runner(workers: int) -> TaskRunner:
-    """Threads for one worker, else a process pool (the simulator holds the GIL)."""
-    return ThreadPoolTaskRunner(max_workers=1) if workers == 1 else ProcessPoolTaskRunner(max_workers=workers)
-
-
 def run_evaluation(config: EvalConfig) -> EvalReport:
     """Run the flow (the embedded Prefect server starts itself); PolicyError when the policy
     could not answer."""
-    outcome = evaluation.with_options(task_runner=task_runner(config.workers))(config)
+    outcome = evaluation.with_options(task_runner=ThreadPoolTaskRunner(max_workers=config.workers))(config)
     if isinstance(outcome, Unanswered):
         raise PolicyError(outcome.message)
     return outcome

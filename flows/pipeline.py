@@ -14,8 +14,9 @@ from prefect import flow, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import as_completed
-from prefect.task_runners import ProcessPoolTaskRunner, TaskRunner, ThreadPoolTaskRunner
+from prefect.task_runners import TaskRunner, ThreadPoolTaskRunner
 
+from flows.workers import call, worker_processes
 from llara_data import storage
 from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
@@ -36,22 +37,24 @@ from llara_data.warehouse.report import Section, composition
 
 @task(name="collect", cache_policy=NO_CACHE, task_run_name="collect-{shard.key}")
 def collect(shard: Shard, warehouse: str) -> list[Attempt]:
-    return collect_shard(shard, warehouse)
+    return call(collect_shard, shard, warehouse)
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
 def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
-    return import_unit(unit, warehouse, run_id)
+    return call(import_unit, unit, warehouse, run_id)
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
 def annotate(mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str) -> tuple[dict[str, int], Work]:
-    return annotate_unit(mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt, config.code_version)
+    return call(annotate_unit, mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt, config.code_version)
 
 
 @task(name="generate", cache_policy=NO_CACHE, task_run_name="generate-{dataset}")
 def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work]:
-    return generate_unit(dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.code_version)
+    return call(
+        generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.code_version
+    )
 
 
 @task(name="mix", cache_policy=NO_CACHE)
@@ -98,7 +101,7 @@ def pipeline(config: RunConfig) -> dict[str, Any]:
     attempt = new_attempt()
     counts: dict[str, int] = {}
     work = Work()
-    with writer_lock(warehouse):
+    with writer_lock(warehouse), worker_processes(config.workers if config.runner == "local" else 1):
         try:
             episode_ids, samples = _produce(config, warehouse, attempt, counts, work)
         except Exception:
@@ -206,17 +209,16 @@ def _summary_markdown(summary: dict[str, Any]) -> str:
 
 
 def task_runner(config: RunConfig) -> TaskRunner:
-    """Threads for one worker; a process pool sized by `workers`; or a Dask cluster (the one
-    at `dask_address`, else a local one of `workers` single-threaded processes)."""
+    """Locally, `workers` threads, whose tasks hand their work to as many processes
+    (`flows.workers`); or a Dask cluster (the one at `dask_address`, else a local one of
+    `workers` single-threaded processes)."""
     if config.runner == "dask":
         from prefect_dask import DaskTaskRunner
 
         if config.dask_address:
             return DaskTaskRunner(address=config.dask_address)
         return DaskTaskRunner(cluster_kwargs={"n_workers": config.workers, "threads_per_worker": 1, "processes": True})
-    if config.workers == 1:
-        return ThreadPoolTaskRunner(max_workers=1)
-    return ProcessPoolTaskRunner(max_workers=config.workers)
+    return ThreadPoolTaskRunner(max_workers=config.workers)
 
 
 def run_pipeline(config: RunConfig) -> dict[str, Any]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from dataclasses import fields, replace
 from pathlib import Path
@@ -15,12 +16,13 @@ from typing import NoReturn
 
 from llara_data import storage
 from llara_data.audit.cli import add_audit_arguments, cmd_audit
-from llara_data.config import DEFAULT_WAREHOUSE, ConfigError, RunConfig, load_file, validate
+from llara_data.config import CORES, DEFAULT_WAREHOUSE, ConfigError, RunConfig, load_file, validate
 from llara_data.policy.cli import add_eval_arguments, cmd_eval
 from llara_data.warehouse.manifest import WarehouseBusy
 from llara_data.warehouse.sql import FORMATS, SqlError, query, render
 
 USAGE_ERROR = 2
+TERMINATED = 128 + signal.SIGTERM
 IMPORT_DATASETS = {
     "vima": ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image"),
     "coco": ("loc", "det", "coco_rotation", "coco_put_on_top"),
@@ -49,6 +51,13 @@ def fail(message: str) -> NoReturn:
     raise SystemExit(USAGE_ERROR)
 
 
+def _terminate(signum: int, frame: object) -> NoReturn:
+    """SIGTERM (a scheduler's stop) unwinds like an error: the run commits nothing, its worker
+    processes and Prefect's embedded server are shut down, and the exit code says why."""
+    print("llara-data: stopped by SIGTERM; the warehouse keeps its last committed state", file=sys.stderr)
+    raise SystemExit(TERMINATED)
+
+
 def _csv(text: str) -> tuple[str, ...]:
     return tuple(t.strip() for t in text.split(",") if t.strip())
 
@@ -66,7 +75,7 @@ def _add_run_flags(run: argparse.ArgumentParser) -> None:
         "rt2_image); dataset:variant for the ablations, e.g. inbc:no-history, inbc:single-step, rt2:d",
     )
     run.add_argument("--warehouse", type=str, help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})")
-    run.add_argument("--workers", type=int, help="parallel tasks (default 1)")
+    run.add_argument("--workers", type=int, help=f"worker processes (default: the {CORES} cores)")
     run.add_argument("--runner", choices=("local", "dask"), help="local (default) or dask, through prefect-dask")
     run.add_argument("--address", dest="dask_address", help="Dask scheduler address for --runner dask, e.g. tcp://host:8786")
     run.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
@@ -77,7 +86,7 @@ def _add_import_flags(imp: argparse.ArgumentParser) -> None:
     imp.add_argument("--warehouse", type=str, help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})")
     imp.add_argument("--datasets", type=_csv, help="comma-separated datasets (default: all that apply)")
     imp.add_argument("--seed", type=int, help="template seed (default 0)")
-    imp.add_argument("--workers", type=int, help="parallel tasks (default 1)")
+    imp.add_argument("--workers", type=int, help=f"worker processes (default: the {CORES} cores)")
     imp.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
     imp.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
 
@@ -287,6 +296,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `llara-data` console script."""
     args = build_parser().parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminate)
     commands = {
         "run": cmd_run,
         "collect": cmd_collect,

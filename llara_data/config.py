@@ -7,6 +7,7 @@ number of workers), so the same configuration always produces the same rows and 
 from __future__ import annotations
 
 import json
+import os
 import tomllib
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, fields
@@ -14,6 +15,7 @@ from pathlib import Path
 
 from llara_data.ids import stable_id
 
+CORES = os.cpu_count() or 1  # the default number of workers
 DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_data.storage`)
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
@@ -46,8 +48,8 @@ class RunConfig:
     box_convention: str = "llara"
     templates_dir: str | None = None
     warehouse: str = DEFAULT_WAREHOUSE
-    workers: int = 1
-    runner: str = "local"  # "local" (threads for 1 worker, else a process pool) or "dask"
+    workers: int = CORES
+    runner: str = "local"  # "local" (worker processes, one per worker; threads alone for 1) or "dask"
     dask_address: str | None = None  # a running Dask scheduler, e.g. tcp://10.0.0.5:8786
     code_version: str = field(default="", compare=False)
 

@@ -29,7 +29,7 @@ def harness():
 @pytest.fixture(scope="module")
 def run(harness, tmp_path_factory) -> tuple[RunConfig, dict]:
     warehouse = tmp_path_factory.mktemp("wh")
-    config = RunConfig(episodes_per_task=3, seed=5, audit_episodes=2, warehouse=str(warehouse))
+    config = RunConfig(episodes_per_task=3, seed=5, audit_episodes=2, warehouse=str(warehouse), workers=1)
     return config, run_pipeline(config)
 
 
@@ -99,7 +99,7 @@ def test_frames_hold_images_in_the_hugging_face_layout(run) -> None:
 
 
 @pytest.mark.parametrize("runner", ["local", "dask"])
-def test_a_process_pool_and_a_dask_cluster_of_two_give_the_same_rows(run, harness, tmp_path, runner: str) -> None:
+def test_worker_processes_and_a_dask_cluster_of_two_give_the_same_rows_as_one_worker(run, harness, tmp_path, runner: str) -> None:
     config, _ = run
     other = RunConfig(**{**config.__dict__, "warehouse": str(tmp_path), "workers": 2, "runner": runner, "audit_episodes": 0})
     run_pipeline(other)

@@ -1,5 +1,6 @@
-"""A run killed with SIGKILL part-way: readers keep the previous state, and the next run
-ends with the same warehouse as a run never interrupted."""
+"""A run killed with SIGKILL or stopped with SIGTERM part-way: readers keep the previous
+state, no process of the run lives on, and the next run ends with the same warehouse as a
+run never interrupted."""
 
 from __future__ import annotations
 
@@ -44,9 +45,54 @@ def _uncommitted_in(warehouse: Path, table: str) -> bool:
     return any(Path(p).relative_to(warehouse).parts[0] == table for p in _uncommitted(warehouse))
 
 
+def _descendants(pid: int) -> set[int]:
+    """Every process below `pid` (Linux /proc)."""
+    found: set[int] = set()
+    for children in Path(f"/proc/{pid}/task").glob("*/children"):
+        try:
+            kids = {int(k) for k in children.read_text().split()}
+        except OSError:
+            continue
+        for kid in kids:
+            found |= {kid} | _descendants(kid)
+    return found
+
+
+def _forkserver_processes(pid: int) -> set[int]:
+    """The run's forkserver and the worker processes it forked (all run its main)."""
+    found = set()
+    for kid in _descendants(pid):
+        try:
+            if b"forkserver" in Path(f"/proc/{kid}/cmdline").read_bytes():
+                found.add(kid)
+        except OSError:
+            continue
+    return found
+
+
+def _alive(pids: set[int]) -> set[int]:
+    """Those of `pids` still running (not gone, not a zombie waiting for its parent)."""
+    alive = set()
+    for pid in pids:
+        try:
+            if "zombie" not in Path(f"/proc/{pid}/status").read_text():
+                alive.add(pid)
+        except OSError:
+            continue
+    return alive
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The warehouse of the bigger run, never interrupted."""
+    warehouse = tmp_path_factory.mktemp("clean")
+    assert llara("run", "--episodes-per-task", "20", "--audit", "0", "--warehouse", str(warehouse)).returncode == 0
+    return warehouse
+
+
 @pytest.mark.parametrize("stage", ["collect", "annotate", "generate"])
-def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(tmp_path: Path, stage: str) -> None:
-    killed, clean = tmp_path / "killed", tmp_path / "clean"
+def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(tmp_path: Path, clean: Path, stage: str) -> None:
+    killed = tmp_path / "killed"
     assert llara("run", "--episodes-per-task", "2", "--audit", "0", "--warehouse", str(killed)).returncode == 0
     before = query(killed, SNAPSHOT)
     recorded = set(killed.rglob("*.mcap"))
@@ -62,14 +108,18 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(t
     while not reached() and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
     assert process.poll() is None, "the run ended before it could be killed"
+    workers = _forkserver_processes(process.pid)
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while _alive(workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert workers and not _alive(workers), "the run's worker processes outlived it"
 
     assert query(killed, SNAPSHOT) == before
     assert read_table(killed, "episodes").num_rows == 2
 
     assert llara(*bigger).returncode == 0
-    assert llara("run", "--episodes-per-task", "20", "--audit", "0", "--warehouse", str(clean)).returncode == 0
     assert not _uncommitted(killed)
     for name in ("episodes", "objects", "boxes", "actions", "conversations", "frames"):
         a, b = read_table(killed, name), read_table(clean, name)
@@ -78,3 +128,33 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(t
         assert a.equals(b), name
     assert query(killed, SNAPSHOT) == query(clean, SNAPSHOT)
     assert query(killed, "SELECT status, count(*) FROM runs GROUP BY 1 ORDER BY 1")[1] == [("completed", 2)]
+
+
+def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp_path: Path) -> None:
+    warehouse = tmp_path / "warehouse"
+    assert llara("run", "--episodes-per-task", "2", "--audit", "0", "--warehouse", str(warehouse)).returncode == 0
+    before = query(warehouse, SNAPSHOT)
+    recorded = set(warehouse.rglob("*.mcap"))
+
+    bigger = ["run", "--episodes-per-task", "20", "--audit", "0", "--warehouse", str(warehouse)]
+    process = subprocess.Popen([CLI, *bigger], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while not _new_mcap(warehouse, recorded) and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert process.poll() is None, "the run ended before it could be stopped"
+    below = _descendants(process.pid)
+    assert _forkserver_processes(process.pid), "the run has no worker processes"
+    process.send_signal(signal.SIGTERM)
+    _, stderr = process.communicate(timeout=120)
+
+    assert process.returncode == 128 + signal.SIGTERM
+    assert stderr.splitlines()[-1] == "llara-data: stopped by SIGTERM; the warehouse keeps its last committed state"
+    assert "Traceback" not in stderr
+    deadline = time.monotonic() + 30
+    while _alive(below) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(below), "processes of the stopped run (workers, Prefect's server) outlived it"
+    assert query(warehouse, SNAPSHOT) == before
+    assert read_table(warehouse, "episodes").num_rows == 2
+    assert llara(*bigger).returncode == 0
+    assert read_table(warehouse, "episodes").num_rows == 20

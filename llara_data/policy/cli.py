@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 from llara_data import storage
-from llara_data.config import DEFAULT_WAREHOUSE
+from llara_data.config import CORES, DEFAULT_WAREHOUSE
 
 if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-data --help` stays quick
     from llara_data.policy.evaluation import EvalConfig
@@ -78,7 +78,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
         help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")  # fmt: skip
     add("--out", type=Path, metavar="FILE.rrd", help="the recording (default <warehouse>/audit/eval-<run_id>.rrd)")
     add("--record", type=int, default=3, metavar="N", help="episodes per task and partition in the recording (default 3; 0 none)")
-    add("--workers", type=int, default=1, metavar="N", help="parallel processes, one task x partition each (default 1)")
+    add("--workers", type=int, default=CORES, metavar="N", help=f"worker processes, one unit each (default {CORES}: the cores)")
     return parser
 
 
@@ -187,7 +187,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if report.recording:
         print(f"Recording: {report.recording}   (open it: rerun {report.recording})")
     print(
-        "Try:       llara-data sql \"SELECT task, partition, avg(success::INT) AS rate FROM eval_episodes "
+        'Try:       llara-data sql "SELECT task, partition, avg(success::INT) AS rate FROM eval_episodes '
         f"WHERE run_id = '{report.run_id}' GROUP BY ALL ORDER BY ALL\""
     )
     return 0

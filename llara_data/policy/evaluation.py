@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from llara_data import storage
-from llara_data.config import DEFAULT_WAREHOUSE, PARTITIONS, ConfigError
+from llara_data.config import CORES, DEFAULT_WAREHOUSE, PARTITIONS, ConfigError
 from llara_data.ids import stable_id
 from llara_data.policy.interface import Detector, Policy
 from llara_data.policy.loop import EVAL_SEED_OFFSET, EpisodeResult, LoopOptions, eval_seeds, run_episode
@@ -59,7 +59,7 @@ class EvalConfig:
     warehouse: str = DEFAULT_WAREHOUSE
     out: str | None = None  # the .rrd; default <warehouse>/audit/eval-<run_id>.rrd
     record: int = 3  # episodes per task and partition in the recording
-    workers: int = 1
+    workers: int = CORES
 
     def units(self) -> list[tuple[str, str]]:
         """(task, partition) pairs to run: every task at every asked partition it exists in."""

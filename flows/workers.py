@@ -1,0 +1,100 @@
+"""The local runner's worker processes: the flow's tasks run in threads and hand their one
+library call to these.
+
+Prefect's own process pool starts every worker as a fresh interpreter that imports Prefect
+and the whole flow, then runs Prefect's task engine there for each task: on two cores,
+5.1 s before the first result and 57 ms a task (`bench_pipeline`), more than the work of a
+small shard, so two workers ran slower than one. Here Prefect runs the tasks in threads
+(4 ms a task) and each task's work goes to a process pool made for the run. Its workers
+fork from a forkserver that imports the library stages once, never Prefect, and they are
+started as the run begins, so they are ready by the time the first shard is.
+
+The forkserver, not fork: the flow's process holds Prefect's threads, which a forked child
+must not inherit. Workers only ever call library functions (importable by name), so a
+worker's result is exactly what the call would return in the flow's process.
+
+A killed run must leave no worker behind to write into the warehouse after it. Python's
+pool workers do not notice their parent's death (each holds both ends of its own job
+pipe, and the forkserver waits for them), so every worker watches the run's process and
+exits the moment it is gone; the forkserver then exits too.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import select
+import threading
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
+from typing import TypeVar
+
+T = TypeVar("T")
+
+PRELOAD = [
+    "llara_data.stages.collect",
+    "llara_data.stages.imports",
+    "llara_data.stages.annotate",
+    "llara_data.stages.generate",
+    "llara_data.policy.evaluation",
+]
+
+_pool: ProcessPoolExecutor | None = None
+
+
+def _ready() -> None:
+    """A first job for each worker: starting them all now, not when work arrives."""
+
+
+def _exit_with(run: int) -> None:
+    """Worker initializer: end this worker as soon as the run's process `run` ends."""
+    threading.Thread(target=_wait_then_exit, args=(run,), name="exit-with-run", daemon=True).start()
+
+
+def _wait_then_exit(run: int) -> None:
+    try:
+        handle = os.pidfd_open(run)  # readable once the process has ended (Linux)
+    except (AttributeError, OSError):
+        while _running(run):
+            time.sleep(0.5)
+    else:
+        select.select([handle], [], [])
+    os._exit(1)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextmanager
+def worker_processes(workers: int) -> Iterator[None]:
+    """For the duration of a run: `workers` processes that `call` sends work to (none for
+    one worker: work then runs in the task's own thread)."""
+    global _pool
+    if workers <= 1 or _pool is not None:
+        yield
+        return
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(PRELOAD)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+        for _ in range(workers):
+            pool.submit(_ready)
+        _pool = pool
+        try:
+            yield
+        finally:
+            _pool = None
+
+
+def call(function: Callable[..., T], *args: object) -> T:
+    """`function(*args)` in one of the run's worker processes, or here when it has none (one
+    worker, or a task running on a Dask worker)."""
+    return function(*args) if _pool is None else _pool.submit(function, *args).result()
