@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import resource
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, peak_rss_mb, write_result
-from llara_data.config import SHARD_SIZE
+from llara_data.config import CORES, SHARD_SIZE
 from llara_data.warehouse.parquet import write_rows
 
 TASK = "bench_rearrange"
@@ -141,7 +140,7 @@ def generate(root: Path, parts: list[str], mode: str) -> dict:
     elif mode == "one_pass":
         per_dataset = {k: {"samples": v} for k, v in generate_datasets(DATASETS, root, parts, 0, "bench", None, None).items()}
     else:
-        workers = os.cpu_count() or 1
+        workers = CORES
         size = -(-len(parts) // workers)
         chunks = [(str(root), parts[i : i + size]) for i in range(0, len(parts), size)]
         with ProcessPoolExecutor(workers) as pool:

@@ -15,7 +15,9 @@ from pathlib import Path
 
 from llara_data.ids import stable_id
 
-CORES = os.cpu_count() or 1  # the default number of workers
+# The default number of workers: the cores this process may run on (a container or
+# `taskset` may allow fewer than the machine has).
+CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_data.storage`)
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
