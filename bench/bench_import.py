@@ -27,7 +27,7 @@ CHUNK = 10  # episodes per task sent to a worker
 
 def _write_dataset(root: Path, n: int) -> Path:
     for i in range(n):
-        write_synthetic_episode(root / "synthetic_task" / f"{i:06d}", seed=i, n_steps=1 + i % 3)
+        write_synthetic_episode(root / "rearrange" / f"{i:06d}", seed=i, n_steps=1 + i % 3)
     return root
 
 

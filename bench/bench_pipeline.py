@@ -8,7 +8,7 @@ with 1 and then 2 workers, on one Prefect server started for the benchmark (so s
 start-up is not counted), after a small warm-up run. Prefect's cost per task is measured
 with flows of no-op tasks on the same server: on threads (what the pipeline's tasks run
 on) and, for comparison, on Prefect's process pool, which the local runner no longer uses
-(`flows.workers` says why).
+(`llara_data_flows.workers` says why).
 
 Prefect and the flow are imported inside `main`: the pipeline's worker processes import
 this module (as they import the console script's), and should not pay for them.
@@ -28,8 +28,8 @@ TASKS = ("visual_manipulation", "rotate", "same_shape", "novel_noun")
 
 
 def timed_run(episodes: int, workers: int) -> float:
-    from flows.pipeline import run_pipeline
     from llara_data.config import RunConfig
+    from llara_data_flows.pipeline import run_pipeline
 
     with tempfile.TemporaryDirectory() as tmp:
         config = RunConfig(tasks=TASKS, episodes_per_task=episodes, workers=workers, audit_episodes=0, warehouse=tmp)

@@ -1,6 +1,6 @@
 """The evaluation flow: one task per task x partition, then one that commits the results,
 and the success table as Prefect artifacts. Thin orchestration over `llara_data.policy`;
-with several workers, the units run in the run's worker processes (`flows.workers`: the
+with several workers, the units run in the run's worker processes (`llara_data_flows.workers`: the
 simulator holds the GIL).
 
 A policy that cannot answer at all is the user's to fix, not a crash: its unit returns the
@@ -18,11 +18,11 @@ from prefect.cache_policies import NO_CACHE
 from prefect.futures import as_completed
 from prefect.task_runners import ThreadPoolTaskRunner
 
-from flows.workers import call, worker_processes
 from llara_data.policy.evaluation import EvalConfig, EvalReport, finish, run_unit, unit_line
 from llara_data.policy.interface import PolicyError
 from llara_data.policy.loop import EpisodeResult
 from llara_data.warehouse.manifest import writer_lock
+from llara_data_flows.workers import call, worker_processes
 
 
 @dataclass(frozen=True)

@@ -1,22 +1,31 @@
-"""The main Prefect flow: collect -> annotate -> generate (one task per dataset) -> publish
--> audit. Thin orchestration: every task is one library call, and results pass between
-tasks as paths and counts, never as images.
+"""The main Prefect flow: collect (or import, or what the warehouse holds) -> annotate ->
+generate (one task per dataset) -> mix -> publish -> audit. Thin orchestration: every task is
+one library call, and results pass between tasks as paths and counts, never as images.
+
+`llara-data run`, `collect`, `import`, `annotate` and `generate` are all this flow with a
+different configuration (`RunConfig.source` and `.stage`), so each stage run alone keeps the
+same per-unit incremental keys as a whole run. The `publish` step of DESIGN.md's command
+line is this flow's last task, not a command of its own: a run's tables become visible when
+it ends, never half-way.
 
 No `from __future__ import annotations` here: Prefect validates a served run's parameters
 against these hints at run time, and needs them as real types.
 """
 
 import re
+from dataclasses import replace
 from datetime import UTC, datetime
-from typing import Any
+from decimal import Decimal
+from typing import TypeVar
 
-from prefect import flow, task
+from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
 from prefect.futures import as_completed
+from prefect.runtime import flow_run
+from prefect.states import Completed, State
 from prefect.task_runners import TaskRunner, ThreadPoolTaskRunner
 
-from flows.workers import call, worker_processes
 from llara_data import storage
 from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
@@ -25,19 +34,44 @@ from llara_data.stages.annotate import annotate_unit
 from llara_data.stages.audit import AuditResult, audit_warehouse
 from llara_data.stages.collect import Attempt, Collection, collect_shard
 from llara_data.stages.generate import generate_unit
-from llara_data.stages.imports import ImportUnit, import_unit, plan_imports
+from llara_data.stages.imports import ImportUnit, import_unit, plan_imports, write_import_rejects
 from llara_data.stages.mix import mix_unit
-from llara_data.stages.publish import COMPLETED, FAILED, publish_run
+from llara_data.stages.publish import COMPLETED, FAILED, REJECTED, discard_attempt, publish_run
+from llara_data.stages.summary import RunSummary
 from llara_data.stages.units import Unit, Work
+from llara_data.version import code_version
+from llara_data.warehouse.holdings import annotated_parts, datasets_by_part, mcaps_by_part
 from llara_data.warehouse.layout import audit_path
 from llara_data.warehouse.manifest import new_attempt, writer_lock
-from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report import Section, composition
+from llara_data_flows.progress import Stage
+from llara_data_flows.workers import call, worker_processes
+
+T = TypeVar("T")
+
+
+class RunFailed(RuntimeError):
+    """The run stopped on an error (its `__cause__`); `recorded` says whether its `failed`
+    row made it into `runs` (it cannot when the disk is full); `committed` that the error
+    came after the run's tables were committed (in its report or audit)."""
+
+    def __init__(self, recorded: bool, committed: bool = False) -> None:
+        super().__init__("run failed")
+        self.recorded, self.committed = recorded, committed
+
+
+def _unchanged(result: T, work_done: int) -> T | State:
+    """A task's result, in a state named "Unchanged" when it skipped all its work: a re-run
+    that did nothing looks different from one that did in the Prefect UI."""
+    if work_done:
+        return result
+    return Completed(name="Unchanged", data=result, message="inputs and code unchanged: kept the last commit's output")
 
 
 @task(name="collect", cache_policy=NO_CACHE, task_run_name="collect-{shard.key}")
-def collect(shard: Shard, warehouse: str) -> list[Attempt]:
-    return call(collect_shard, shard, warehouse)
+def collect(shard: Shard, warehouse: str) -> list[Attempt] | State:
+    attempts = call(collect_shard, shard, warehouse)
+    return _unchanged(attempts, sum(a.simulated for a in attempts))
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
@@ -46,23 +80,26 @@ def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
-def annotate(mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str) -> tuple[dict[str, int], Work]:
-    return call(annotate_unit, mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt, config.code_version)
+def annotate(
+    mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str
+) -> tuple[dict[str, int], Work] | State:
+    counts, work = call(annotate_unit, mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt)
+    return _unchanged((counts, work), work.done)
 
 
 @task(name="generate", cache_policy=NO_CACHE, task_run_name="generate-{dataset}")
-def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work]:
-    return call(
-        generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.code_version
-    )
+def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work] | State:
+    samples, work = call(generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt)
+    return _unchanged((samples, work), work.done)
 
 
-@task(name="mix", cache_policy=NO_CACHE)
-def mix(warehouse: str, config: RunConfig, attempt: str, generated: dict[str, Unit]) -> tuple[dict[str, int], Work]:
-    return mix_unit(warehouse, config.seed, config.run_id, attempt, config.code_version, generated)
+@task(name="mix", cache_policy=NO_CACHE, task_run_name="mix")
+def mix(warehouse: str, config: RunConfig, attempt: str, generated: dict[str, Unit]) -> tuple[dict[str, int], Work] | State:
+    counts, work = mix_unit(warehouse, config.seed, config.run_id, attempt, generated)
+    return _unchanged((counts, work), work.done)
 
 
-@task(name="publish", cache_policy=NO_CACHE)
+@task(name="publish", cache_policy=NO_CACHE, task_run_name="publish-{status}")
 def publish(
     warehouse: str,
     config: RunConfig,
@@ -75,142 +112,240 @@ def publish(
     return publish_run(warehouse, config, attempt, started_at, datetime.now(UTC), status, counts, units)
 
 
-@task(name="report", cache_policy=NO_CACHE)
+@task(name="report", cache_policy=NO_CACHE, task_run_name="report")
 def report(warehouse: str) -> list[Section]:
     return composition(warehouse)
 
 
-@task(name="audit", cache_policy=NO_CACHE)
+@task(name="audit", cache_policy=NO_CACHE, task_run_name="audit")
 def audit(warehouse: str, episode_ids: list[str], n: int, seed: int, out: str) -> AuditResult:
     return audit_warehouse(warehouse, episodes=n, seed=seed, out=out, candidates=episode_ids)
 
 
-def _progress(stage: str, done: int, total: int, unit: str) -> None:
-    print(f"  {stage:<9} {done}/{total} {unit}", flush=True)
+def command_of(config: RunConfig) -> str:
+    """The command a configuration is: what the summary header and the artifacts name."""
+    if config.source == "warehouse":
+        return config.stage
+    if config.source != "sim":
+        return f"import {config.source}"
+    return "run" if config.datasets else "collect"
 
 
-@flow(name="llara-data", log_prints=False)
-def pipeline(config: RunConfig) -> dict[str, Any]:
+def _flow_run_name() -> str:
+    """e.g. "run-5e826456213119a7-0931": the command, the run id and the start time, so the
+    runs of one configuration stay apart in the UI's list."""
+    config = flow_run.parameters.get("config")
+    if isinstance(config, dict):  # a served or deployed run gets its parameters as JSON
+        config = RunConfig(**config)
+    return f"{command_of(config).replace(' ', '-')}-{config.run_id}-{datetime.now(UTC):%H%M%S}"
+
+
+@flow(name="llara-data", flow_run_name=_flow_run_name, log_prints=False)
+def pipeline(config: RunConfig) -> RunSummary:
     """The whole run for one configuration; returns the summary the CLI prints.
 
     The run's tables become visible together when it publishes; a run that fails part-way
-    publishes only its `runs` row, with status "failed".
+    publishes only its `runs` row, with status "failed", and raises RunFailed. An import
+    with no usable input commits its rejects and a `runs` row with status "rejected".
     """
+    logger = get_run_logger()
+    if not config.code_version:  # a deployment's run (its parameters leave it out): the code that executes it
+        config = replace(config, code_version=code_version())
     started_at = datetime.now(UTC)
     warehouse = storage.location(config.warehouse)
+    summary = RunSummary(command=command_of(config), run_id=config.run_id, warehouse=warehouse)
     attempt = new_attempt()
-    counts: dict[str, int] = {}
     work = Work()
     with writer_lock(warehouse), worker_processes(config.workers if config.runner == "local" else 1):
         try:
-            episode_ids, samples = _produce(config, warehouse, attempt, counts, work)
-        except Exception:
-            publish(warehouse, config, attempt, started_at, FAILED, counts, {})
-            raise
-        publish(warehouse, config, attempt, started_at, COMPLETED, counts, work.units)
-    for section in report(warehouse):
-        key = "composition-" + re.sub(r"[^a-z0-9]+", "-", section.title).strip("-")
-        rows = [dict(zip(section.columns, map(str, row), strict=True)) for row in section.rows]
-        create_table_artifact(key=key, table=rows, description=f"llara-data run {config.run_id}: {section.title}")
-    recording, audited = None, []
-    if config.audit_episodes:
-        result = audit(warehouse, episode_ids, config.audit_episodes, config.seed, audit_path(warehouse, config.run_id))
-        recording, audited = result.path, result.episode_ids
-        create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
-        _progress("audit", len(audited), config.audit_episodes, "episodes")
-    summary = {
-        "run_id": config.run_id,
-        "warehouse": warehouse,
-        "episodes": counts.get("episodes", 0),
-        "rejects": counts.get("rejects", 0) + counts.get("import_rejects", 0),
-        "samples": samples,
-        "recording": recording,
-        "audited": audited,
-        "work": {
-            "simulated": counts.get("simulated", 0),
-            "annotated": counts.get("annotate_done", 0),
-            "generated": counts.get("generate_done", 0),
-            "mixed": counts.get("mix_done", 0),
-            "skipped": work.skipped,
-        },
-    }
-    create_markdown_artifact(key="llara-data-run", markdown=_summary_markdown(summary), description="llara-data run")
+            episode_ids = _produce(config, warehouse, attempt, summary, work, logger)
+            empty_import = config.source not in ("sim", "warehouse") and not summary.usable
+            summary.status = REJECTED if empty_import else COMPLETED
+            publish(warehouse, config, attempt, started_at, summary.status, _counts(summary), work.units)
+        except Exception as exc:
+            raise _failed(warehouse, config, attempt, started_at, summary) from exc
+    try:
+        if summary.status == COMPLETED and summary.samples:
+            _report_artifacts(warehouse, config)
+        if config.audit_episodes and episode_ids:
+            _audit(warehouse, episode_ids, config, summary, logger)
+    except Exception as exc:
+        raise RunFailed(recorded=False, committed=True) from exc
+    create_markdown_artifact(key="llara-data-run", markdown=summary.markdown(), description=f"llara-data {summary.command}")
+    logger.info("\n".join(summary.lines()))
     return summary
 
 
-def _produce(
-    config: RunConfig, warehouse: str, attempt: str, counts: dict[str, int], work: Work
-) -> tuple[list[str], dict[str, int]]:
-    """collect (or import) -> annotate -> generate -> mix, writing the attempt's files and
-    skipping units whose inputs are unchanged; `counts` and `work` fill in as stages
-    finish. Returns the run's episode ids and the samples per dataset."""
-    units = _collect(config, warehouse, counts) if config.source == "sim" else _import(config, warehouse, attempt, counts)
-    annotated = {p: annotate.submit(paths, warehouse, p, config, attempt) for p, paths in units.items()}
-    keys = {}
-    for part, future in annotated.items():
-        part_counts, part_work = future.result()
-        for table, n in part_counts.items():
-            counts[table] = counts.get(table, 0) + n
+def _audit(warehouse: str, episode_ids: list[str], config: RunConfig, summary: RunSummary, logger) -> None:
+    """The run's Rerun recording of a sample of its episodes."""
+    result = audit(warehouse, episode_ids, config.audit_episodes, config.seed, audit_path(warehouse, config.run_id))
+    summary.recording, summary.audited = result.path, result.episode_ids
+    create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
+    found = len(summary.audited)
+    text = None if found == config.audit_episodes else f"{found} episode{'s' * (found != 1)} (all there are)"
+    Stage("audit", "episodes", config.audit_episodes, logger).finish(found, text)
+
+
+def _failed(warehouse: str, config: RunConfig, attempt: str, started_at: datetime, summary: RunSummary) -> RunFailed:
+    """Record the failure in `runs` if the warehouse still takes writes; either way remove
+    what the attempt wrote, so nothing of it is left behind."""
+    summary.status = FAILED
+    try:
+        publish_run(warehouse, config, attempt, started_at, datetime.now(UTC), FAILED, _counts(summary), {})
+        return RunFailed(recorded=True)
+    except Exception:
+        discard_attempt(warehouse, attempt)
+        return RunFailed(recorded=False)
+
+
+def _counts(summary: RunSummary) -> dict[str, int]:
+    """The run's counts as `runs.counts_json` keeps them."""
+    counts = {
+        "episodes": summary.episodes,
+        "rejects": summary.rejects,
+        "inputs": summary.inputs,
+        "usable": summary.usable,
+        "simulated": summary.simulated,
+        "annotate_done": summary.annotated,
+        "generate_done": summary.generated,
+        "mix_done": summary.mixed,
+        "skipped": summary.skipped,
+        "mixture_rows": summary.mixtures,
+    }
+    return counts | {f"samples_{name}": n for name, n in summary.samples.items()}
+
+
+def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger) -> list[str]:
+    """collect (or import, or the warehouse's parts) -> annotate -> generate -> mix, writing the
+    attempt's files and skipping units whose inputs are unchanged. Returns the episode ids
+    the run worked on (what its audit samples from)."""
+    if config.source == "sim":
+        units = _collect(config, warehouse, summary, logger)
+    elif config.source == "warehouse":
+        units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
+    else:
+        units = _import(config, warehouse, attempt, summary, logger)
+    if config.stage == "generate":
+        keys = annotated_parts(warehouse)
+        summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
+    else:
+        keys = _annotate(units, config, warehouse, attempt, summary, work, logger)
+    if keys and config.datasets:
+        generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
+        if any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets):
+            mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
+            summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
+            work.add(mix_work)
+            summary.skipped = work.skipped
+            Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
+    summary.skipped = work.skipped
+    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])]
+
+
+def _annotate(
+    units: dict[str, list[str]], config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
+) -> dict[str, str]:
+    """Annotate every part that has MCAP files; part -> its annotate key."""
+    parts = {part: paths for part, paths in units.items() if paths}
+    if not parts:
+        return {}
+    progress = Stage("annotate", "episodes", sum(map(len, parts.values())), logger)
+    futures = {part: annotate.submit(paths, warehouse, part, config, attempt) for part, paths in parts.items()}
+    keys, done = {}, 0
+    for part, future in futures.items():
+        counts, part_work = future.result()
+        summary.episodes += counts.get("episodes", 0)
+        summary.rejects += counts.get("rejects", 0)
         keys[part] = part_work.units[f"annotate/{part}"]["key"]
-        counts["annotate_done"] = counts.get("annotate_done", 0) + part_work.done
+        summary.annotated += part_work.done
         work.add(part_work)
-    _progress("annotate", counts.get("episodes", 0), sum(map(len, units.values())), "episodes")
-    generated = {name: generate.submit(name, warehouse, keys, config, attempt) for name in config.datasets}
-    samples, generate_work = {}, Work()
-    for name, future in generated.items():
-        samples[name], dataset_work = future.result()
-        generate_work.add(dataset_work)
-    counts.update({f"samples_{name}": n for name, n in samples.items()})
-    counts["generate_done"] = generate_work.done
-    work.add(generate_work)
-    _progress("generate", len(samples), len(config.datasets), "datasets")
-    if any(name in MAIN_DATASETS for name in config.datasets):
-        mixed, mix_work = mix(warehouse, config, attempt, generate_work.units)
-        counts["mixture_rows"], counts["mix_done"] = sum(mixed.values()), mix_work.done
-        work.add(mix_work)
-        _progress("mix", len(mixed), len(mixed), "training mixtures")
-    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])], samples
+        done += len(parts[part])
+        progress.update(done)
+    progress.finish(summary.episodes)
+    return keys
 
 
-def _collect(config: RunConfig, warehouse: str, counts: dict[str, int]) -> dict[str, list[str]]:
+def _generate(
+    keys: dict[str, str], config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
+) -> Work:
+    """One task per dataset. Over a warehouse alone (`generate`), a dataset the warehouse
+    already holds is redone over the parts it was made from, a new one over every part."""
+    held = datasets_by_part(warehouse) if config.stage == "generate" else {}
+    progress = Stage("generate", "datasets", len(config.datasets), logger)
+    futures = {}
+    for name in config.datasets:
+        parts = held.get(name)
+        wanted = {p: k for p, k in keys.items() if parts is None or p in parts}
+        futures[name] = generate.submit(name, warehouse, wanted, config, attempt)
+    generated = Work()
+    for i, (name, future) in enumerate(futures.items(), 1):
+        summary.samples[name], dataset_work = future.result()
+        generated.add(dataset_work)
+        progress.update(i)
+    summary.generated = generated.done
+    work.add(generated)
+    progress.finish(len(summary.samples))
+    return generated
+
+
+def _collect(config: RunConfig, warehouse: str, summary: RunSummary, logger) -> dict[str, list[str]]:
     """Simulate in waves until each task has its solved episodes; MCAP paths by shard key."""
     collection = Collection.start(config)
     wanted = config.episodes_per_task * len(config.tasks)
+    progress = Stage("collect", "episodes solved", wanted, logger)
     while wave := collection.next_wave():
         futures = [collect.submit(shard, warehouse) for shard in wave]
         for future in as_completed(futures):
             collection.add(future.result())
-            solved = sum(a.success for task in config.tasks for a in collection.kept(task))
-            _progress("collect", solved, wanted, "episodes solved")
-    counts["simulated"] = sum(a.simulated for tried in collection.attempts.values() for a in tried.values())
+            progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))
+    progress.finish()
+    summary.simulated = sum(a.simulated for tried in collection.attempts.values() for a in tried.values())
     return {shard.key: paths for shard, paths in collection.shards()}
 
 
-def _import(config: RunConfig, warehouse: str, attempt: str, counts: dict[str, int]) -> dict[str, list[str]]:
+def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger) -> dict[str, list[str]]:
     """Import every unit; MCAP paths by unit key, rejects written for the attempt."""
     units, rejects = plan_imports(config)
     futures = {import_.submit(unit, warehouse, config.run_id): unit for unit in units}
     paths: dict[str, list[str]] = {}
+    progress = Stage("import", "units", len(units), logger)
+    usable = 0
     for future in as_completed(list(futures)):
-        summary = future.result()
-        paths[futures[future].key] = summary.mcap_paths
-        rejects += summary.rejects
-        _progress("import", sum(map(len, paths.values())), sum(len(u.vima) for u in units) or 1, "inputs")
-    write_rows(warehouse, "rejects", rejects, "import", attempt)
-    counts["import_rejects"] = len(rejects)
+        result = future.result()
+        paths[futures[future].key] = result.mcap_paths
+        rejects += result.rejects
+        usable += len(result.mcap_paths) + result.present
+        progress.update(len(paths))
+    summary.usable, summary.rejects = usable, len(rejects)
+    summary.inputs = usable + len(rejects)
+    progress.finish(text=f"{usable}/{summary.inputs} inputs usable")
+    write_import_rejects(warehouse, config, rejects, attempt)
     return {unit.key: paths[unit.key] for unit in units}
 
 
-def _summary_markdown(summary: dict[str, Any]) -> str:
-    lines = [f"# llara-data run `{summary['run_id']}`", "", "| dataset | samples |", "|---|---|"]
-    lines += [f"| {k} | {v} |" for k, v in summary["samples"].items()]
-    lines += ["", f"Warehouse: `{summary['warehouse']}`", f"Audit recording: `{summary['recording']}`"]
-    return "\n".join(lines)
+def _report_artifacts(warehouse: str, config: RunConfig) -> None:
+    """The composition report as table artifacts, numbers kept as numbers."""
+    for section in report(warehouse):
+        key = "composition-" + re.sub(r"[^a-z0-9]+", "-", section.title).strip("-")
+        rows = [{c: _cell(v) for c, v in zip(section.columns, row, strict=True)} for row in section.rows]
+        create_table_artifact(key=key, table=rows, description=f"llara-data run {config.run_id}: {section.title}")
+
+
+def _cell(value: object) -> object:
+    """A table-artifact cell: numbers as JSON numbers, text with markdown's `*` escaped (the
+    UI renders cells as markdown, where `inbc+A*` would lose its star)."""
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, int | float):
+        return value
+    if isinstance(value, Decimal):  # DuckDB's averages and ratios
+        return float(value)
+    return str(value).replace("*", "\\*")
 
 
 def task_runner(config: RunConfig) -> TaskRunner:
     """Locally, `workers` threads, whose tasks hand their work to as many processes
-    (`flows.workers`); or a Dask cluster (the one at `dask_address`, else a local one of
+    (`llara_data_flows.workers`); or a Dask cluster (the one at `dask_address`, else a local one of
     `workers` single-threaded processes)."""
     if config.runner == "dask":
         from prefect_dask import DaskTaskRunner
@@ -221,6 +356,6 @@ def task_runner(config: RunConfig) -> TaskRunner:
     return ThreadPoolTaskRunner(max_workers=config.workers)
 
 
-def run_pipeline(config: RunConfig) -> dict[str, Any]:
+def run_pipeline(config: RunConfig) -> RunSummary:
     """Run the flow on the configured task runner (the embedded server starts itself)."""
     return pipeline.with_options(task_runner=task_runner(config))(config)

@@ -24,12 +24,16 @@ from __future__ import annotations
 import multiprocessing
 import os
 import select
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
+from multiprocessing import resource_tracker
 from typing import TypeVar
+
+from llara_data.processes import is_running
 
 T = TypeVar("T")
 
@@ -49,7 +53,10 @@ def _ready() -> None:
 
 
 def _exit_with(run: int) -> None:
-    """Worker initializer: end this worker as soon as the run's process `run` ends."""
+    """Worker initializer: end this worker as soon as the run's process `run` ends. Ctrl-C
+    reaches every process of the terminal's group; the run's process handles it for all (it
+    stops the workers), so a worker ignores it rather than print its own traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_wait_then_exit, args=(run,), name="exit-with-run", daemon=True).start()
 
 
@@ -57,21 +64,11 @@ def _wait_then_exit(run: int) -> None:
     try:
         handle = os.pidfd_open(run)  # readable once the process has ended (Linux)
     except (AttributeError, OSError):
-        while _running(run):
+        while is_running(run):
             time.sleep(0.5)
     else:
         select.select([handle], [], [])
     os._exit(1)
-
-
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 @contextmanager
@@ -92,6 +89,19 @@ def worker_processes(workers: int) -> Iterator[None]:
             yield
         finally:
             _pool = None
+
+
+def stop_now() -> None:
+    """Kill the run's worker processes at once (a hard stop: Ctrl-C)."""
+    pool = _pool
+    if pool is None:
+        return
+    for process in list(getattr(pool, "_processes", {}).values()):
+        if process.is_alive():
+            process.kill()
+    tracker = getattr(resource_tracker, "_resource_tracker", None)  # would warn of the pool's semaphores
+    if getattr(tracker, "_pid", None):
+        os.kill(tracker._pid, signal.SIGKILL)
 
 
 def call(function: Callable[..., T], *args: object) -> T:

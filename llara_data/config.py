@@ -9,9 +9,11 @@ from __future__ import annotations
 import json
 import os
 import tomllib
+import types
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import get_args, get_origin, get_type_hints
 
 from llara_data.ids import stable_id
 
@@ -19,15 +21,19 @@ from llara_data.ids import stable_id
 # `taskset` may allow fewer than the machine has).
 CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_data.storage`)
+MAX_WORKERS = 4 * CORES  # more worker processes only contend for the cores (and memory)
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
 PARTITIONS = ("L1", "L2", "L3", "L4")
 SHARD_SIZE = 64  # episodes per unit of work and per Parquet part file: fewer, larger files write faster
 RUNNERS = ("local", "dask")
-SOURCES = ("sim", "vima", "coco")
+SOURCES = ("sim", "vima", "coco", "mcap", "warehouse")  # warehouse: redo stages over what it holds
+WAREHOUSE_STAGES = ("annotate", "generate")  # stages that can be redone over a warehouse alone
 IMPORT_SHARD_SIZE = 64  # imported episodes per unit of work
-# Settings that change where or how fast a run goes, or what it audits, never its rows.
-HOW_NOT_WHAT = ("warehouse", "workers", "runner", "dask_address", "audit_episodes")
+# Settings that change where or how fast a run goes, or what it audits, never its rows; and
+# the code version, which the units' own keys follow (so a code change redoes only the
+# units whose code changed, under the same run id).
+HOW_NOT_WHAT = ("warehouse", "workers", "runner", "dask_address", "audit_episodes", "code_version")
 
 
 class ConfigError(ValueError):
@@ -38,7 +44,8 @@ class ConfigError(ValueError):
 class RunConfig:
     """Everything `llara-data run` needs."""
 
-    source: str = "sim"  # "sim" simulates; "vima" and "coco" import `inputs`
+    source: str = "sim"  # "sim" simulates; "vima", "coco" and "mcap" import `inputs`; "warehouse" uses what it holds
+    stage: str = "all"  # with source "warehouse": "annotate" or "generate", the one stage to redo
     inputs: tuple[str, ...] = ()  # import paths: VIMA folders or zips, or a COCO annotations file
     images: str | None = None  # the images folder of a COCO import
     tasks: tuple[str, ...] = DEFAULT_TASKS
@@ -83,14 +90,64 @@ def load_file(path: Path) -> dict[str, object]:
     return data
 
 
+def _is_a(value: object, hint: object) -> bool:
+    """Whether a setting's value has its field's declared type (the few kinds RunConfig uses)."""
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)  # TOML `seed = true` is no seed
+    if hint is type(None):
+        return value is None
+    if get_origin(hint) is tuple:
+        return isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
+    if isinstance(hint, types.UnionType):
+        return any(_is_a(value, option) for option in get_args(hint))
+    return isinstance(value, hint)  # type: ignore[arg-type]
+
+
+def _kind(hint: object) -> str:
+    """A field's type as an error message says it."""
+    if isinstance(hint, types.UnionType):
+        return " or ".join(_kind(option) for option in get_args(hint) if option is not type(None)) + " (or unset)"
+    return {int: "an integer", str: "a string"}.get(hint, "a list of strings")  # type: ignore[call-overload]
+
+
+_FLAGS = {"templates_dir": "templates", "audit_episodes": "audit", "dask_address": "address"}  # as the flags say it
+
+
+def _typed(config: RunConfig) -> RunConfig:
+    """The config with every field of its declared type, its lists without repeats; a list
+    given as one string (TOML `tasks = "rotate"`) is comma-separated, as on the command line."""
+    hints = get_type_hints(RunConfig)
+    values: dict[str, object] = {}
+    for f in fields(RunConfig):
+        value = getattr(config, f.name)
+        if isinstance(value, os.PathLike):  # a library caller's Path is the path it names
+            value = os.fspath(value)
+        elif isinstance(value, (list, tuple)):
+            value = [os.fspath(v) if isinstance(v, os.PathLike) else v for v in value]
+        if isinstance(value, str) and get_origin(hints[f.name]) is tuple:
+            value = (value,) if f.name == "inputs" else tuple(v.strip() for v in value.split(",") if v.strip())
+        if not _is_a(value, hints[f.name]):
+            shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+            raise ConfigError(f"{_FLAGS.get(f.name, f.name.replace('_', '-'))} must be {_kind(hints[f.name])}, got {shown}")
+        values[f.name] = tuple(dict.fromkeys(value)) if isinstance(value, (list, tuple)) else value
+    return RunConfig(**values)  # type: ignore[arg-type]
+
+
+def workers_notice(requested: object, config: RunConfig) -> str | None:
+    """The line to print when `validate` lowered the workers asked for, else None."""
+    if isinstance(requested, int) and not isinstance(requested, bool) and requested > config.workers:
+        return f"llara-data: --workers {requested} capped at {config.workers} ({MAX_WORKERS // CORES} per core, {CORES} cores)"
+    return None
+
+
 def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
     """Import paths, made absolute, after checking they exist."""
     if config.source not in SOURCES:
         raise ConfigError(f"unknown source {config.source!r}; use one of {', '.join(SOURCES)}")
-    inputs = tuple(str(Path(p).resolve()) for p in config.inputs)
-    if config.source == "sim":
+    inputs = tuple(dict.fromkeys(str(Path(p).resolve()) for p in config.inputs))  # the same input once
+    if config.source in ("sim", "warehouse"):
         if inputs:
-            raise ConfigError("inputs are for imports (llara-data import vima|coco)")
+            raise ConfigError("inputs are for imports (llara-data import vima|coco|mcap)")
         return inputs
     if not inputs:
         raise ConfigError(f"nothing to import: give the {config.source} paths")
@@ -107,7 +164,9 @@ def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
 
 def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_datasets: list[str]) -> RunConfig:
     """Check every field; returns the config with its sequences as tuples. `known_tasks`
-    maps each task to the partitions it exists in; `all` means every task of the partition."""
+    maps each task to the partitions it exists in; `all` means every task of the partition.
+    Workers are capped at MAX_WORKERS (`workers_notice` says so)."""
+    config = _typed(config)
     inputs = _validate_inputs(config)
     tasks = tuple(config.tasks) if config.source == "sim" else ()
     if tasks == ("all",):
@@ -131,6 +190,10 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
         raise ConfigError(f"audit must be a non-negative integer, got {config.audit_episodes!r}")
     if not isinstance(config.seed, int) or config.seed < 0:
         raise ConfigError(f"seed must be a non-negative integer, got {config.seed!r}")
+    if (config.source == "warehouse") != (config.stage in WAREHOUSE_STAGES) or config.stage not in ("all", *WAREHOUSE_STAGES):
+        raise ConfigError(f"stage {config.stage!r} does not go with source {config.source!r}")
+    if config.templates_dir is not None and not Path(config.templates_dir).is_dir():
+        raise ConfigError(f"templates folder {config.templates_dir} does not exist or is not a folder")
     if config.runner not in RUNNERS:
         raise ConfigError(f"unknown runner {config.runner!r}; use one of {', '.join(RUNNERS)}")
     if config.dask_address and config.runner != "dask":
@@ -140,7 +203,9 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
     if config.partition not in PARTITIONS:
         raise ConfigError(f"unknown partition {config.partition!r}; use one of {', '.join(PARTITIONS)}")
     images = str(Path(config.images).resolve()) if config.images else None
-    return RunConfig(**{**asdict(config), "tasks": tasks, "datasets": datasets, "inputs": inputs, "images": images})
+    workers = min(config.workers, MAX_WORKERS)
+    checked = {"tasks": tasks, "datasets": datasets, "inputs": inputs, "images": images, "workers": workers}
+    return RunConfig(**{**asdict(config), **checked})
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,13 @@ or the new one, and a write that fails uploads nothing.
 
 from __future__ import annotations
 
+import errno
 import io
 import os
 import posixpath
 import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -120,9 +122,33 @@ def read_parquet(loc: str, **options: object) -> pa.Table:
     return pq.read_table(loc, **options)
 
 
+def umask() -> int:
+    """The process's umask, read without changing it where Linux shows it (setting it to
+    read it back would race with other threads creating files)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def file_mode() -> int:
+    """The mode an ordinary new file gets (0644 under umask 022), so teammates can read a
+    shared warehouse; `mkstemp` would leave 0600."""
+    return 0o666 & ~umask()
+
+
 @contextmanager
-def open_atomic(loc: str) -> Iterator[IO[bytes]]:
-    """A binary file to write that appears at `loc` whole, or not at all if the block raises."""
+def open_atomic(loc: str, durable: bool = True) -> Iterator[IO[bytes]]:
+    """A binary file to write that appears at `loc` whole, or not at all if the block raises.
+
+    `durable=False` skips the two fsyncs (the file's and its directory's) for a caller that
+    makes many files durable at once with `sync` before anything names them."""
     if is_remote(loc):  # buffered, then one upload: a failed block uploads nothing
         buffer = io.BytesIO()
         yield buffer
@@ -133,19 +159,63 @@ def open_atomic(loc: str) -> Iterator[IO[bytes]]:
     fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(loc)}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as handle:
+            os.fchmod(handle.fileno(), file_mode())
             yield handle
             handle.flush()
-            os.fsync(handle.fileno())
+            if durable:
+                os.fsync(handle.fileno())
         os.replace(tmp, loc)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.errno is not None and exc.filename is None:
+            raise OSError(exc.errno, exc.strerror, loc) from exc  # name the file: "no space left ... writing <loc>"
         raise
-    _fsync_dir(directory)
+    if durable:
+        _fsync_dir(directory)
 
 
 def write_bytes(loc: str, data: bytes) -> None:
     with open_atomic(loc) as handle:
         handle.write(data)
+
+
+# Filesystems whose exclusive create is one indivisible operation: S3 (s3fs sends a
+# conditional put, If-None-Match: *, which the store refuses with 412 when the key exists)
+# and memory:// (one process's dictionary). fsspec's generic `mode="create"` elsewhere
+# checks, then writes.
+_ATOMIC_CREATE = {"s3", "s3a", "memory"}
+_CONFLICT_RETRIES = 5  # S3 answers 409 while a concurrent conditional write is in flight
+
+
+def exclusive_create_is_atomic(loc: str) -> bool:
+    """Whether `create_exclusive` at `loc` is atomic (local files: O_EXCL) or check-then-write."""
+    return not is_remote(loc) or _scheme(loc) in _ATOMIC_CREATE
+
+
+def create_exclusive(loc: str, data: bytes) -> bool:
+    """Write `loc` only if nothing is there: True if this call made it, False if it existed.
+    Of two callers at once exactly one gets True where `exclusive_create_is_atomic`."""
+    if not is_remote(loc):
+        os.makedirs(os.path.dirname(loc), exist_ok=True)
+        try:
+            fd = os.open(loc, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except FileExistsError:
+            return False
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        return True
+    fs = filesystem(loc)
+    for attempt in range(_CONFLICT_RETRIES):
+        try:
+            fs.pipe_file(_path(loc), data, mode="create")
+            return True
+        except FileExistsError:
+            return False
+        except OSError as exc:
+            if exc.errno != errno.EBUSY or attempt == _CONFLICT_RETRIES - 1:
+                raise
+            time.sleep(0.1 * (attempt + 1))  # the other conditional write decides; then 412 or ours
+    return False
 
 
 def put(local_file: str | Path, loc: str) -> None:
@@ -156,6 +226,7 @@ def put(local_file: str | Path, loc: str) -> None:
         return
     os.makedirs(os.path.dirname(loc), exist_ok=True)
     try:
+        os.chmod(local_file, file_mode())  # made in a private scratch directory, perhaps 0600
         os.replace(local_file, loc)
     except OSError:  # another device: copy next to the target, then rename
         with open(local_file, "rb") as source, open_atomic(loc) as target:

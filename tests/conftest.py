@@ -6,6 +6,8 @@ import atexit
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,47 @@ for _key, _value in PREFECT_DEFAULTS.items():
     os.environ.setdefault(_key, _value)
 
 BLOCK, BOWL, OTHER = 5, 6, 7
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"  # `../shared` beside the clone
+SHARED_PROPERTY = "shared_data"
+
+
+def shared_path(name: str) -> Path:
+    """`../shared/<name>` beside the repository, where CI keeps real data (the VIMA-Data
+    sample). Missing: the test fails when `CI` is set (CI must run it), else it skips."""
+    path = SHARED / name
+    if not path.exists():
+        message = f"real data {path} is not present"
+        if os.environ.get("CI"):
+            pytest.fail(f"{message}, and CI is set: CI must run the tests on real data", pytrace=False)
+        pytest.skip(message)
+    return path
+
+
+@pytest.fixture
+def shared_data(request: pytest.FixtureRequest) -> Callable[[str], Path]:
+    """`shared_path`, with the test noted so the run's summary names every real-data test."""
+
+    def locate(name: str) -> Path:
+        request.node.user_properties.append((SHARED_PROPERTY, name))
+        return shared_path(name)
+
+    return locate
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    """One line per test on real data from ../shared and how it ended, so a CI log shows
+    that they ran (a plain run prints only dots)."""
+    seen: dict[str, str] = {}
+    for reports in terminalreporter.stats.values():
+        for report in reports:
+            props = dict(getattr(report, "user_properties", ()))
+            if SHARED_PROPERTY in props and (report.when == "call" or report.outcome != "passed"):
+                seen[report.nodeid] = f"{report.outcome} ({props[SHARED_PROPERTY]})"
+    if seen:
+        terminalreporter.section("tests on real data in ../shared")
+        for nodeid, outcome in sorted(seen.items()):
+            terminalreporter.write_line(f"{nodeid} {outcome}")
 
 
 def _view(rects: dict[int, tuple[int, int, int, int]], seed: int) -> View:

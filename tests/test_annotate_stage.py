@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
-from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from PIL import Image
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
 from llara_data.record import write_episode
 from llara_data.stages.annotate import annotate_shard
@@ -19,11 +17,9 @@ from tests.test_record import rewrite
 def _shrink_top_mask(topic: str, log_time: int, data: bytes) -> bytes:
     if topic != "/camera/top/segmentation" or log_time == 0:
         return data
-    image = CompressedImage.FromString(data)
-    buffer = io.BytesIO()
-    Image.fromarray(np.ones((64, 128), np.uint8)).save(buffer, format="PNG")
-    image.data = buffer.getvalue()
-    return image.SerializeToString()
+    mask = RawImage.FromString(data)
+    mask.width, mask.height, mask.step, mask.data = 128, 64, 128, np.ones((64, 128), np.uint8).tobytes()
+    return mask.SerializeToString()
 
 
 def test_bad_files_are_rejected_with_reasons_and_good_ones_annotated(tmp_path: Path) -> None:

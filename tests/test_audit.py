@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rerun.blueprint.components import LoopMode, PlayState
 from rerun.chunk import RrdReader
 
 from llara_data.annotate.boxes import boxes_from_mask
@@ -160,13 +161,103 @@ def test_entity_layout(audit_file: Path) -> None:
     assert "/" + episode_root("sim-visual_manipulation-8") + "/front/rgb" in found
 
 
+def _blueprints(path: Path) -> list[dict[str, dict[str, list]]]:
+    """Each blueprint in the file: every entity with its components' last values."""
+    reader = RrdReader(path)
+    found = []
+    for entry in reader.blueprints():
+        components: dict[str, dict[str, list]] = defaultdict(dict)
+        for chunk in reader.store(store=entry).stream():
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if ":" in name:
+                    components[chunk.entity_path][name] = batch.column(name).to_pylist()[-1]
+        found.append(dict(components))
+    return found
+
+
+def _layout(path: Path) -> dict[str, dict[str, list]]:
+    """The full layout (the blueprint with views), not the time-panel-only opening one."""
+    (layout,) = [bp for bp in _blueprints(path) if any(e.startswith("/view/") for e in bp)]
+    return layout
+
+
+def _shown(rules: list[str], origin: str, entities: set[str]) -> set[str]:
+    """The entities a view's contents select, by ViewContents' documented rules: `/**` is the
+    subtree, the most specific matching rule wins (exact over subtree), then the last one."""
+    parsed = []
+    for i, rule in enumerate(rules):
+        include = not rule.startswith("-")
+        path = rule.lstrip("+- ").replace("$origin", origin)
+        recursive = path.endswith("/**")
+        parsed.append((path.removesuffix("/**"), recursive, include, i))
+    shown = set()
+    for entity in entities:
+        matches = [(len(p), not r, i, inc) for p, r, inc, i in parsed if entity == p or (r and entity.startswith(p + "/"))]
+        if matches and max(matches)[3]:
+            shown.add(entity)
+    return shown
+
+
 def test_blueprint_is_sent(audit_file: Path) -> None:
     reader = RrdReader(audit_file)
     assert [entry.application_id for entry in reader.recordings()] == ["llara-data"]
-    blueprints = reader.blueprints()
-    assert blueprints
-    paths = reader.store(store=blueprints[0]).schema().entity_paths()
-    assert "/viewport" in paths and "/time_panel" in paths
+    assert len(reader.blueprints()) == 2  # the opening time panel, then the layout
+    assert "/viewport" in _layout(audit_file)
+
+
+def test_each_view_shows_its_entities(audit_file: Path) -> None:
+    """Which view shows what, resolved from the blueprint as the viewer resolves it, over the
+    entities the recording holds: RGB views without masks, masks alone, one text per view,
+    and nothing of another episode."""
+    layout = _layout(audit_file)
+    found = _archetypes_by_entity(audit_file)
+    entities = {e for e, kinds in found.items() if kinds - {"Clear"}}
+    views: dict[tuple[str, str], set[str]] = {}
+    for entity, components in layout.items():
+        if entity.startswith("/view/") and "ViewBlueprint:display_name" in components:
+            origin = components["ViewBlueprint:space_origin"][0]
+            rules = layout[f"{entity}/ViewContents"]["ViewContents:query"]
+            episode = origin.split("/")[2]
+            views[(episode, components["ViewBlueprint:display_name"][0])] = _shown(rules, origin, entities)
+    root = "/" + episode_root(EPISODE_ID)
+    ep = EPISODE_ID
+    expected = {
+        "front: rgb, boxes, pick → place": {
+            f"{root}/front/{p}" for p in ("rgb", "boxes", "action/points", "action/labels", "action/arrow")
+        },
+        "top: rgb, boxes": {f"{root}/top/rgb", f"{root}/top/boxes"},
+        "front segmentation": {f"{root}/front/segmentation"},
+        "top segmentation": {f"{root}/top/segmentation"},
+        "rotation (deg)": {f"{root}/rotation_deg"},
+        "prompt": {f"{root}/prompt"},
+        "{dragged_obj}": {f"{root}/prompt/dragged_obj/front/rgb", f"{root}/prompt/dragged_obj/front/boxes"},
+        "inbc": {f"{root}/conversations/inbc"},
+        "loc": {f"{root}/conversations/loc"},
+        "det": {f"{root}/conversations/det"},
+    }
+    assert {name: shown for (episode, name), shown in views.items() if episode == ep} == expected
+    assert len(views) == 2 * len(expected)  # the second episode's tab has the same views, on its own entities
+    for (episode, _), shown in views.items():
+        assert all(e.startswith(f"/episode/{episode}/") or e == f"/episode/{episode}" for e in shown)
+
+
+def test_the_recording_opens_at_the_first_step_paused(audit_file: Path) -> None:
+    """Both blueprints pause the `step` timeline with looping on (which ends the viewer's
+    follow-the-latest mode, so a paused timeline starts at its first step), and the opening
+    one comes before any episode data in the file, so the viewer is paused before it meets
+    a step."""
+    for blueprint in _blueprints(audit_file):
+        panel = blueprint["/time_panel"]
+        assert panel["TimePanelBlueprint:timeline"] == ["step"]
+        assert panel["TimePanelBlueprint:play_state"] == [PlayState.Paused.value]
+        assert panel["TimePanelBlueprint:loop_mode"] == [LoopMode.All.value]
+    printed = subprocess.run(
+        [str(RERUN), "rrd", "print", str(audit_file)], capture_output=True, text=True, timeout=120, check=True
+    ).stdout.splitlines()
+    first_panel = next(i for i, line in enumerate(printed) if "/time_panel" in line)
+    first_data = next(i for i, line in enumerate(printed) if " - /episode/" in line)
+    assert first_panel < first_data
 
 
 def test_same_input_same_layout(audit_file: Path, tmp_path: Path) -> None:
@@ -215,6 +306,18 @@ def test_action_points_sit_at_pixel_centres(audit_file: Path) -> None:
     assert arrows[0] == ["pick_place red letter T: rotate 90°"]
 
 
+def test_pick_and_place_words_sit_above_the_moved_object(audit_file: Path) -> None:
+    """Rerun writes a box's label under the box and a point's under the point: the words go
+    above the moved object's box (the red letter T spans rows 60-80 at step 0), over their
+    points, and the points themselves carry no label to collide with the boxes' labels."""
+    root = "/" + episode_root(EPISODE_ID)
+    anchors = _logged(audit_file, f"{root}/front/action/labels", "Points2D:positions")[0]
+    assert _logged(audit_file, f"{root}/front/action/labels", "Points2D:labels")[0] == ["pick", "place"]
+    assert [x for x, _ in anchors] == [52.5, 175.5]
+    assert all(y <= 60 - 4 for _, y in anchors) and anchors[0][1] == anchors[1][1]
+    assert _logged(audit_file, f"{root}/front/action/points", "Points2D:labels") == {}
+
+
 def test_pixel_centre_of_normalised_points() -> None:
     assert pixel_centre(0.0, 0.0, 256, 128) == (0.5, 0.5)
     assert pixel_centre(255 / 256, 127 / 128, 256, 128) == (255.5, 127.5)
@@ -226,7 +329,8 @@ def test_conversations_are_shown_verbatim_per_step(audit_file: Path) -> None:
     inbc = _logged(audit_file, f"{root}/conversations/inbc", "TextDocument:text")
     assert r"\<p\>red letter T\</p\>" in inbc[0][0] and r"\<r\>\[90\]\</r\>" in inbc[0][0]
     assert "###### Human" in inbc[0][0] and "###### GPT" in inbc[0][0]
-    assert "no sample" in inbc[1][0]  # the last observation has no action
+    assert "inbc · step 1 of 2 · 1 sample" in inbc[0][0]  # counted as people count: 2 observations
+    assert "inbc · step 2 of 2 · no sample" in inbc[1][0]  # the last observation has no action
     det = _logged(audit_file, f"{root}/conversations/det", "TextDocument:text")
     for step in (0, 1):  # a sample on a prompt image shows at every step
         assert "on the prompt images" in det[step][0] and "\\<scene\\>" in det[step][0]

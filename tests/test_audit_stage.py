@@ -175,7 +175,7 @@ def test_flow_call_audits_only_the_runs_episodes(warehouse, tmp_path: Path) -> N
 def test_mcap_is_found_by_the_layout_when_the_warehouse_moved(tmp_path: Path) -> None:
     ids = _build(tmp_path / "wh")
     recorded = Path(read_table(tmp_path / "wh", "episodes").column("mcap_path")[0].as_py())
-    assert recorded.is_absolute() and recorded.is_relative_to(tmp_path / "wh")
+    assert not recorded.is_absolute() and (tmp_path / "wh" / recorded).is_file()  # relative to the root
     (tmp_path / "wh").rename(tmp_path / "moved")
     result = audit_warehouse(tmp_path / "moved", episode_ids=[ids[0]])
     assert result.episode_ids == [ids[0]]
@@ -303,3 +303,12 @@ def test_the_llara_data_audit_subcommand(warehouse, tmp_path: Path, capsys) -> N
     with pytest.raises(SystemExit) as caught:
         main(["audit", "--warehouse", str(wh), "--episode", "nope"])
     assert caught.value.code == 2 and "unknown episode id 'nope'" in capsys.readouterr().err
+
+
+def test_cli_says_when_it_took_every_episode_there_is(warehouse, tmp_path: Path, capsys) -> None:
+    wh, ids = warehouse
+    assert _cli(["--warehouse", str(wh), "--episodes", "20", "--dataset", "inbc", "--out", str(tmp_path / "all.rrd")]) == 0
+    assert f"Episodes:  {len(ids)} episodes (all there are): " in capsys.readouterr().out
+    assert _cli(["--warehouse", str(wh), "--episodes", "2", "--dataset", "inbc", "--out", str(tmp_path / "two.rrd")]) == 0
+    printed = capsys.readouterr().out
+    assert "Episodes:  2: " in printed and "all there are" not in printed

@@ -115,8 +115,8 @@ def test_rt2_answers_in_tokens_and_decodes_back(tables) -> None:
         want_pick, want_place = (a["pick_pos"], a["place_pos"]) if module is rt2 else (a["pick_xy"], a["place_xy"])
         span = (0.5, 1.0) if module is rt2 else (1.0, 1.0)  # metres per unit, x then y
         for got, want in ((pick, want_pick), (place, want_place)):
-            assert abs(got[0] - want[0]) <= span[0] / 512 + 1e-9 and abs(got[1] - want[1]) <= span[1] / 512 + 1e-9
-        assert abs(rotation - a["rotation_deg"]) <= 360 / 512
+            assert abs(got[0] - want[0]) <= span[0] / 510 + 1e-9 and abs(got[1] - want[1]) <= span[1] / 510 + 1e-9
+        assert abs(rotation - a["rotation_deg"]) <= 360 / 510
     described = _generate("rt2:d", tables)
     assert {r["variant"] for r in described} == {"d"} and "<b>(" in described[0]["human"]
 

@@ -229,11 +229,12 @@ def test_scene_references_match_the_paper() -> None:
 
 
 def test_rt2_tokens_match_the_design_example() -> None:
-    """DESIGN.md's `Step 1: 31213 31156 31000 31255 31128`, from table-frame values in those bins."""
-    pick = (0.25 + 0.5 * 213.5 / 256, -0.5 + 156.5 / 256, 0.0)
+    """DESIGN.md's `Step 1: 31213 31156 31000 31255 31128`, from table-frame values that are those ids."""
+    pick = (0.25 + 0.5 * 213 / 255, -0.5 + 156 / 255, 0.0)
     place = (0.25, 0.4999, 0.0)
     tokens = encode_table(pick, place, 0)
     assert tokens_text(tokens) == "31213 31156 31000 31255 31128"
     (px, py), (qx, qy), rotation = decode_table(tokens)
-    assert (round(px, 6), round(py, 6)) == (round(pick[0], 6), round(pick[1], 6)) and rotation == 0.0 + 360 / 512
+    assert (round(px, 6), round(py, 6)) == (round(pick[0], 6), round(pick[1], 6))
+    assert rotation == -(128 / 255 * 360 - 180)  # 127.5 rounds to 128: 0.7 degrees counter-clockwise
     assert encode_table(pick, place, 270) == encode_table(pick, place, -90)

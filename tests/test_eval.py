@@ -97,7 +97,7 @@ def test_points_outside_the_image_are_moved_to_its_edge() -> None:
 
 
 @pytest.mark.parametrize("dataset", ["rt2", "rt2_image"])
-def test_token_answers_decode_to_the_bin_centres(dataset: str) -> None:
+def test_token_answers_decode_to_their_values(dataset: str) -> None:
     action = Action(0, "pick_place", (0.41, -0.2, 0.0), IDENTITY, (0.6, 0.21, 0.0), IDENTITY)
     query = Query("q", np.zeros((128, 256, 3), np.uint8), dataset, TASK, "L1", 0, 0, lambda: OracleStep(action, None))
     answer = OraclePolicy().answer(query)

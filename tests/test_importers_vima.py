@@ -31,7 +31,7 @@ from llara_data.text.coordinates import table_to_front_pixel
 from llara_data.warehouse.parquet import read_table
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
-STEPS = {"put": 2, "stack": 3}  # task -> steps of its synthetic episodes
+STEPS = {"rearrange": 2, "rotate": 3}  # task -> steps of its synthetic episodes
 
 
 @pytest.fixture
@@ -71,9 +71,9 @@ def _jpeg(width: int, height: int) -> bytes:
 
 
 def test_an_episode_folder_becomes_an_episode_with_vima_names_and_placeholders(dataset: Path) -> None:
-    folder = dataset / "stack" / "000001"
+    folder = dataset / "rotate" / "000001"
     (episode,) = _episodes([folder])
-    assert (episode.source, episode.task, episode.partition, episode.seed) == ("vima", "stack", "train", 31)
+    assert (episode.source, episode.task, episode.partition, episode.seed) == ("vima", "rotate", "train", 31)
     assert episode.source_path == str(folder.resolve()) and episode.success and episode.end_effector == "suction"
     assert episode.prompt == "Put the {dragged_obj} into the {base_obj} as in {scene}."
     names = {o.object_id: (o.name, o.role) for o in episode.objects}
@@ -101,7 +101,7 @@ def test_an_episode_folder_becomes_an_episode_with_vima_names_and_placeholders(d
 
 
 def test_three_d_positions_are_kept(dataset: Path) -> None:
-    folder = dataset / "put" / "000000"
+    folder = dataset / "rearrange" / "000000"
     action = pickle.loads((folder / "action.pkl").read_bytes())
     for key in ("pose0_position", "pose1_position"):
         action[key] = np.concatenate([action[key], np.full((2, 1), 0.04, np.float32)], axis=1)
@@ -115,9 +115,9 @@ def test_folders_tasks_and_zips_give_the_same_episodes_without_extracting(datase
     monkeypatch.setattr(zipfile.ZipFile, "extract", lambda *a, **k: pytest.fail("extracted"))
     monkeypatch.setattr(zipfile.ZipFile, "extractall", lambda *a, **k: pytest.fail("extracted"))
     from_zip = _episodes([archive])
-    from_folders = _episodes([dataset / "put", dataset / "stack" / "000000", dataset / "stack" / "000001"])
-    assert [e.task for e in from_zip] == ["put", "put", "stack", "stack"]
-    assert from_zip[0].source_path == f"{archive.resolve()}/vima_v6/put/000000"
+    from_folders = _episodes([dataset / "rearrange", dataset / "rotate" / "000000", dataset / "rotate" / "000001"])
+    assert [e.task for e in from_zip] == ["rearrange", "rearrange", "rotate", "rotate"]
+    assert from_zip[0].source_path == f"{archive.resolve()}/vima_v6/rearrange/000000"
     for a, b in zip(from_zip, from_folders, strict=True):
         assert (a.task, a.seed, a.prompt, len(a.actions)) == (b.task, b.seed, b.prompt, len(b.actions))
         for oa, ob in zip(a.observations, b.observations, strict=True):
@@ -131,7 +131,7 @@ def test_overlapping_paths_give_each_episode_once_and_bad_paths_are_rejected(dat
     (tmp_path / "empty").mkdir()
     (tmp_path / "notes.txt").write_text("not data")
     sources, rejects = find_vima_episodes(
-        [dataset, dataset / "put", tmp_path / "missing", tmp_path / "empty", tmp_path / "notes.txt"]
+        [dataset, dataset / "rearrange", tmp_path / "missing", tmp_path / "empty", tmp_path / "notes.txt"]
     )
     assert len(sources) == 4
     assert [r.reason.split(" (")[0] for r in rejects] == [
@@ -145,8 +145,8 @@ def test_import_writes_mcap_under_the_episode_id_and_rereads(dataset: Path, tmp_
     warehouse = tmp_path / "wh"
     summary = import_vima([dataset], warehouse, "run1")
     assert summary.rejects == [] and len(summary.mcap_paths) == 4
-    folder = (dataset / "put" / "000000").resolve()
-    expected = warehouse / "mcap" / "put" / f"{episode_id('vima', 'put', 'train', str(folder))}.mcap"
+    folder = (dataset / "rearrange" / "000000").resolve()
+    expected = warehouse / "mcap" / "rearrange" / f"{episode_id('vima', 'rearrange', 'train', str(folder))}.mcap"
     assert str(expected) in summary.mcap_paths
     episode = read_episode(expected)
     assert episode.source == "vima" and episode.source_path == str(folder) and len(episode.actions) == 2
@@ -161,7 +161,7 @@ def test_bad_episodes_are_rejected_with_reasons_and_the_rest_import(dataset: Pat
         def __reduce__(self):
             return os.system, (f"touch {marker}",)
 
-    put, stack = dataset / "put", dataset / "stack"
+    put, stack = dataset / "rearrange", dataset / "rotate"
     _replace(put / "000000", "trajectory.pkl", pickle.dumps({"prompt": "x", "hook": Attack()}, protocol=4))
     data = (put / "000001" / "obs.pkl").read_bytes()
     _replace(put / "000001", "obs.pkl", data[: len(data) // 2])
@@ -173,14 +173,14 @@ def test_bad_episodes_are_rejected_with_reasons_and_the_rest_import(dataset: Pat
 
     summary = import_vima([dataset], tmp_path / "wh", "run1")
     assert not marker.exists()
-    assert len(summary.mcap_paths) == 1 and "/stack/" in summary.mcap_paths[0]
+    assert len(summary.mcap_paths) == 1 and "/rotate/" in summary.mcap_paths[0]
     reasons = {Path(r["source_path"]).relative_to(dataset.resolve()).as_posix(): r["reason"] for r in summary.rejects}
-    assert set(reasons) == {"put/000000", "put/000001", "stack/000000", "stack/000001", "stack/000003"}
-    assert reasons["put/000000"].startswith("trajectory.pkl: unsafe pickle, not loaded: refused to load posix.system")
-    assert reasons["put/000001"].startswith("obs.pkl: truncated or corrupt pickle")
-    assert reasons["stack/000000"] == "missing rgb_top/2.jpg"
-    assert reasons["stack/000001"] == "rgb_front/1.jpg is 100x50 pixels but its mask is 256x128"
-    assert reasons["stack/000003"] == "missing trajectory.pkl"
+    assert set(reasons) == {"rearrange/000000", "rearrange/000001", "rotate/000000", "rotate/000001", "rotate/000003"}
+    assert reasons["rearrange/000000"].startswith("trajectory.pkl: unsafe pickle, not loaded: refused to load posix.system")
+    assert reasons["rearrange/000001"].startswith("obs.pkl: truncated or corrupt pickle")
+    assert reasons["rotate/000000"] == "missing rgb_top/2.jpg"
+    assert reasons["rotate/000001"] == "rgb_front/1.jpg is 100x50 pixels but its mask is 256x128"
+    assert reasons["rotate/000003"] == "missing trajectory.pkl"
     assert all(r["stage"] == "import" and r["run_id"] == "run1" for r in summary.rejects)
 
 
@@ -195,7 +195,7 @@ def test_bad_episodes_are_rejected_with_reasons_and_the_rest_import(dataset: Pat
     ],
 )
 def test_malformed_pickles_are_rejected_with_what_is_wrong(dataset: Path, name: str, change, reason: str) -> None:
-    folder = dataset / "put" / "000000"
+    folder = dataset / "rearrange" / "000000"
     with vima_bench_stand_ins():  # our own files, so plain pickle may read them back
         value = pickle.loads((folder / name).read_bytes())
         change(value)
@@ -207,14 +207,14 @@ def test_malformed_pickles_are_rejected_with_what_is_wrong(dataset: Path, name: 
 def test_a_corrupt_zip_member_rejects_its_episode_only(dataset: Path, tmp_path: Path) -> None:
     archive = _zip(dataset, tmp_path / "vima.zip", compression=zipfile.ZIP_STORED)
     with zipfile.ZipFile(archive) as z:
-        info = z.getinfo("vima_v6/put/000001/obs.pkl")
+        info = z.getinfo("vima_v6/rearrange/000001/obs.pkl")
     data = bytearray(archive.read_bytes())
     data[info.header_offset + 30 + len(info.filename) + len(info.extra) + info.compress_size // 2] ^= 0xFF
     archive.write_bytes(bytes(data))
     results = list(iter_vima_episodes([archive]))
     rejects = [r for r in results if isinstance(r, Rejected)]
     assert len(results) == 4 and len(rejects) == 1
-    assert rejects[0].source_path.endswith("vima.zip/vima_v6/put/000001")
+    assert rejects[0].source_path.endswith("vima.zip/vima_v6/rearrange/000001")
     assert rejects[0].reason == "obs.pkl: corrupt zip member (CRC mismatch)"
 
 
@@ -252,11 +252,7 @@ def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dat
     assert any("<p>wooden bowl</p>" in r["human"] for r in inbc)
 
 
-SAMPLE = Path("/work/shared/vima-sample")
-
-
-@pytest.mark.skipif(not SAMPLE.is_dir(), reason="the VIMA-Data sample is not present")
-def test_vima_sample_imports_annotates_and_generates(tmp_path: Path) -> None:
+def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data) -> None:
     """The 13 real episodes: nothing rejected; every pick in the moved object's box.
 
     VIMA's oracle picks a pixel of the object's top-view mask, and the front mapping ignores
@@ -266,7 +262,7 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path) -> None:
     measured fit, rounding puts two picks one pixel off an edge).
     """
     warehouse = tmp_path / "wh"
-    summary = import_vima([SAMPLE], warehouse, "run")
+    summary = import_vima([shared_data("vima-sample")], warehouse, "run")
     assert summary.rejects == [] and len(summary.mcap_paths) == 13
     counts = annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     assert counts["rejects"] == 0 and counts["episodes"] == 13
@@ -289,3 +285,18 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path) -> None:
         name: generate_dataset(name, warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT) for name in ("inbc", "loc", "det")
     }
     assert produced["inbc"] == len(actions) and produced["loc"] > produced["det"] > 0
+
+
+def test_missing_real_data_skips_here_and_fails_under_ci(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import conftest
+
+    assert conftest.SHARED == Path(__file__).resolve().parents[1].parent / "shared"  # beside the clone, not absolute
+    monkeypatch.setattr(conftest, "SHARED", tmp_path / "shared")
+    monkeypatch.delenv("CI", raising=False)
+    with pytest.raises(pytest.skip.Exception):
+        conftest.shared_path("vima-sample")
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI must run"):
+        conftest.shared_path("vima-sample")
+    (tmp_path / "shared" / "vima-sample").mkdir(parents=True)
+    assert conftest.shared_path("vima-sample") == tmp_path / "shared" / "vima-sample"

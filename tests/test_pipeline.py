@@ -10,12 +10,12 @@ import pyarrow.parquet as pq
 import pytest
 from prefect.testing.utilities import prefect_test_harness
 
-from flows.pipeline import run_pipeline
 from llara_data.config import RunConfig
 from llara_data.datasets.check import check_warehouse
 from llara_data.datasets.registry import DATASETS
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.sql import query
+from llara_data_flows.pipeline import run_pipeline
 
 RERUN = Path(sys.executable).with_name("rerun")
 
@@ -38,7 +38,7 @@ def test_every_dataset_is_queryable_with_samples(run) -> None:
     columns, rows = query(Path(config.warehouse), "SELECT dataset, count(*) FROM conversations GROUP BY 1 ORDER BY 1")
     counts = dict(rows)
     assert set(counts) == set(DATASETS) and all(counts.values())
-    assert counts == summary["samples"]
+    assert counts == summary.samples
     assert query(Path(config.warehouse), "SELECT count(*) FROM episodes")[1] == [(3,)]
     assert query(Path(config.warehouse), "SELECT status FROM runs")[1] == [("completed",)]
 
@@ -62,8 +62,8 @@ def test_every_mcap_passes_rerun_check(run) -> None:
 
 def test_the_audit_recording_verifies(run) -> None:
     _, summary = run
-    assert len(summary["audited"]) == 2
-    result = subprocess.run([RERUN, "rrd", "verify", summary["recording"]], capture_output=True, text=True)
+    assert len(summary.audited) == 2
+    result = subprocess.run([RERUN, "rrd", "verify", summary.recording], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
 
 
@@ -122,17 +122,17 @@ def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path,
     for name in ("frames", "boxes", "actions", "conversations", "mixtures"):
         assert read_table(url, name).equals(read_table(config.warehouse, name)), name
     episodes = read_table(url, "episodes")
-    assert episodes.drop_columns(["mcap_path"]).equals(read_table(config.warehouse, "episodes").drop_columns(["mcap_path"]))
-    assert all(p.startswith(storage.location(url) + "/mcap/") for p in episodes.column("mcap_path").to_pylist())
+    assert episodes.equals(read_table(config.warehouse, "episodes"))  # paths relative to the root, so equal too
+    assert all(p.startswith("mcap/") for p in episodes.column("mcap_path").to_pylist())  # relative to the root
     assert composition(url) == composition(config.warehouse)
     assert check_warehouse(url) == []
-    with storage.local_copy(summary["recording"]) as recording:
+    with storage.local_copy(summary.recording) as recording:
         verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
         assert verify.returncode == 0, verify.stdout + verify.stderr
     exported = export_llava(url, "inbc", tmp_path / "remote")
     local = export_llava(config.warehouse, "inbc", tmp_path / "local")
     assert (exported.samples, exported.images) == (local.samples, local.images)
     assert (tmp_path / "remote" / "llava.json").read_text() == (tmp_path / "local" / "llava.json").read_text()
-    again = run_pipeline(remote)["work"]
+    again = run_pipeline(remote).work()
     assert (again["simulated"], again["annotated"], again["generated"], again["mixed"]) == (0, 0, 0, 0)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["local", "remote"]  # nothing of the warehouse on disk

@@ -14,6 +14,7 @@ import pytest
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from mcap.reader import make_reader
 from mcap.writer import Writer
 from PIL import Image
@@ -131,10 +132,17 @@ def messages(path: Path, topic: str) -> list[bytes]:
 
 
 def assert_one_line_error(path: Path, match: str) -> None:
-    with pytest.raises(McapEpisodeError, match=match) as info:
-        read_episode(path)
-    message = str(info.value)
-    assert "\n" not in message and str(path) in message
+    for keep_png in (False, True):
+        with pytest.raises(McapEpisodeError, match=match) as info:
+            read_episode(path, keep_png=keep_png)
+        message = str(info.value)
+        assert "\n" not in message and str(path) in message
+
+
+def _png_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    Image.fromarray(array).save(buffer, format="PNG")
+    return buffer.getvalue()
 
 
 @pytest.mark.parametrize("n_actions", [1, 2])
@@ -252,11 +260,9 @@ def test_mismatched_mask_size(tmp_path: Path) -> None:
     def shrink(topic: str, log_time: int, data: bytes) -> bytes:
         if topic != "/camera/top/segmentation" or log_time == 0:
             return data
-        image = CompressedImage.FromString(data)
-        buffer = io.BytesIO()
-        Image.fromarray(np.ones((64, 128), np.uint8)).save(buffer, format="PNG")
-        image.data = buffer.getvalue()
-        return image.SerializeToString()
+        mask = RawImage.FromString(data)
+        mask.width, mask.height, mask.step, mask.data = 128, 64, 128, np.ones((64, 128), np.uint8).tobytes()
+        return mask.SerializeToString()
 
     bad = rewrite(path, tmp_path / "bad.mcap", shrink)
     assert_one_line_error(bad, r"segmentation size mismatch: /camera/top/segmentation at observation 1 is 128x64")
@@ -267,13 +273,12 @@ def test_mismatched_mask_size(tmp_path: Path) -> None:
     [
         (CompressedImage(format="png", data=b"not a png"), "not a readable PNG"),
         (CompressedImage(format="jpeg", data=b""), "expected lossless png"),
-        (None, "expected a RGB PNG, got mode L"),
+        (CompressedImage(format="png", data=_png_bytes(np.ones((128, 256), np.uint8))), "expected a RGB PNG, got mode L"),
     ],
 )
-def test_bad_image_payload(tmp_path: Path, payload: CompressedImage | None, match: str) -> None:
+def test_bad_image_payload(tmp_path: Path, payload: CompressedImage, match: str) -> None:
     path = recorded(make_episode(), tmp_path / "e.mcap")
-    mask = messages(path, "/camera/front/segmentation")[0]  # a valid PNG of the wrong mode
-    replacement = payload.SerializeToString() if payload else mask
+    replacement = payload.SerializeToString()
     bad = rewrite(path, tmp_path / "bad.mcap", lambda topic, t, data: replacement if topic == "/camera/front/image" else data)
     assert_one_line_error(bad, match)
 

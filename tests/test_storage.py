@@ -7,6 +7,8 @@ through fsspec, nothing can be renamed or flocked, and nothing lands on the loca
 from __future__ import annotations
 
 import io
+import json
+import os
 import uuid
 from pathlib import Path
 
@@ -16,7 +18,15 @@ import pytest
 
 from llara_data import storage
 from llara_data.warehouse.layout import check_writable, mcap_path
-from llara_data.warehouse.manifest import WarehouseBusy, commit, current_files, load_manifest, new_attempt, writer_lock
+from llara_data.warehouse.manifest import (
+    WarehouseBusy,
+    break_lock,
+    commit,
+    current_files,
+    load_manifest,
+    new_attempt,
+    writer_lock,
+)
 from llara_data.warehouse.parquet import read_table, write_rows
 from llara_data.warehouse.sql import SqlError, query
 from llara_data.warehouse.views import publish_views
@@ -115,11 +125,16 @@ def test_sql_on_an_empty_url_says_to_run_first(url: str) -> None:
 def test_the_writer_lock_at_a_url_is_an_object_naming_its_holder(url: str) -> None:
     lock = storage.join(storage.location(url), ".writer.lock")
     with writer_lock(url):
-        assert "pid" in storage.read_text(lock)
-        with pytest.raises(WarehouseBusy, match=r"delete .*\.writer\.lock"), writer_lock(url):
-            pass
+        assert json.loads(storage.read_text(lock))["pid"] == os.getpid()
     assert not storage.exists(lock)
-    with writer_lock(url):  # released: the next run takes it
+    # Another machine's run holds it (memory:// is one process's, so its lock is planted).
+    other = {"host": "elsewhere", "pid": 1, "since": "2026-01-01T00:00:00Z", "token": "theirs"}
+    storage.write_bytes(lock, json.dumps(other).encode())
+    with pytest.raises(WarehouseBusy, match=r"in use by pid 1 on elsewhere since 2026-01-01T00:00:00Z .*--break-lock"):
+        with writer_lock(url):
+            pass
+    assert (break_lock(url) or "").startswith("pid 1 on elsewhere since 2026-01-01T00:00:00Z (") and not storage.exists(lock)
+    with writer_lock(url):  # broken: the next run takes it
         pass
 
 

@@ -9,7 +9,7 @@ from llara_data.text.formats import action, located, num, scene, spatial, step, 
 from llara_data.text.parse import ParseError, parse_action, parse_located, parse_scene, parse_spatial, parse_steps, parse_temporal
 from llara_data.text.relations import spatial as spatial_relation
 from llara_data.text.relations import temporal as temporal_relation
-from llara_data.text.rt2 import FIRST_TOKEN, N_BINS, bin_centre, decode, encode_image, quantise
+from llara_data.text.rt2 import FIRST_TOKEN, N_TOKENS, decode, encode_image, quantise, unquantise
 from llara_data.text.rt2 import parse_steps as token_steps
 
 
@@ -80,14 +80,14 @@ def test_temporal_change_has_a_dead_band() -> None:
     assert closer.change == "closer" and round(closer.ddx, 6) == -0.1 and round(closer.ddistance, 6) == -0.1
 
 
-def test_rt2_bins_tokens_and_centres() -> None:
-    assert [quantise(v) for v in (0.0, 0.5, 0.999, 1.0, -0.2, 1.3)] == [0, 128, 255, 255, 0, 255]
+def test_rt2_values_tokens_and_back() -> None:
+    assert [quantise(v) for v in (0.0, 0.5, 0.998, 1.0, -0.2, 1.3)] == [0, 128, 254, 255, 0, 255]
     for value in (0.0, 0.123, 0.5, 0.77, 0.9999):
-        assert abs(bin_centre(quantise(value)) - value) <= 0.5 / N_BINS
+        assert abs(unquantise(quantise(value)) - value) <= 0.5 / (N_TOKENS - 1)
     tokens = encode_image((0.465, 0.617), (0.711, 0.617), 0)
-    assert tokens[4] == FIRST_TOKEN + 128 and all(FIRST_TOKEN <= t < FIRST_TOKEN + N_BINS for t in tokens)
+    assert tokens[4] == FIRST_TOKEN + 128 and all(FIRST_TOKEN <= t < FIRST_TOKEN + N_TOKENS for t in tokens)
     pick, place, rotation = decode(tokens)
-    assert abs(pick[0] - 0.465) < 1 / 512 and abs(place[1] - 0.617) < 1 / 512 and abs(rotation) <= 360 / 512
+    assert abs(pick[0] - 0.465) < 1 / 510 and abs(place[1] - 0.617) < 1 / 510 and abs(rotation) <= 360 / 510
     assert token_steps("Step 1: 31213 31156 31000 31255 31128\nStep 2: 31000 31000 31000 31000 31000") == [
         (1, [31213, 31156, 31000, 31255, 31128]),
         (2, [31000] * 5),

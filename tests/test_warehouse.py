@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -121,11 +123,19 @@ def test_a_commit_supersedes_a_shard_and_removes_the_old_file(warehouse: Path) -
 
 
 def test_one_writer_at_a_time(tmp_path: Path) -> None:
-    from llara_data.warehouse.manifest import WarehouseBusy, writer_lock
+    """Another process is refused (or waits); this process may take its own lock again, as the
+    CLI does before it starts the flow that takes it too."""
+    from llara_data.warehouse.manifest import writer_lock
 
+    other = (
+        "import sys; from llara_data.warehouse.manifest import WarehouseBusy, writer_lock\n"
+        "try:\n    ctx = writer_lock(sys.argv[1]); ctx.__enter__(); print('got it')\n"
+        "except WarehouseBusy as exc: print(exc)"
+    )
     with writer_lock(tmp_path):
-        with pytest.raises(WarehouseBusy, match="in use by another run"):
-            with writer_lock(tmp_path):
-                pass
-    with writer_lock(tmp_path):
-        pass
+        with writer_lock(tmp_path):  # re-entrant within the holder
+            pass
+        refused = subprocess.run([sys.executable, "-c", other, str(tmp_path)], capture_output=True, text=True)
+        assert "in use by another run" in refused.stdout, refused.stdout + refused.stderr
+    taken = subprocess.run([sys.executable, "-c", other, str(tmp_path)], capture_output=True, text=True)
+    assert taken.stdout.strip() == "got it", taken.stdout + taken.stderr

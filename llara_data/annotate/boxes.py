@@ -9,6 +9,7 @@ true centre `(x1 + x2 + 1) / 2` and size `x2 - x1 + 1`.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,19 +32,23 @@ class Box:
     h: float
 
 
-def pixel_extents(segm: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
-    """(x1, y1, x2, y2) of every id present in a uint8 mask, from one pass over its pixels."""
-    height, width = segm.shape
-    cols = np.zeros((256, width), dtype=bool)
-    rows = np.zeros((256, height), dtype=bool)
-    cols[segm, np.arange(width)[None, :]] = True
-    rows[segm, np.arange(height)[:, None]] = True
-    present = np.flatnonzero(cols.any(axis=1))
-    x1 = cols[present].argmax(axis=1)
-    x2 = width - 1 - cols[present, ::-1].argmax(axis=1)
-    y1 = rows[present].argmax(axis=1)
-    y2 = height - 1 - rows[present, ::-1].argmax(axis=1)
-    return {int(i): (int(a), int(b), int(c), int(d)) for i, a, b, c, d in zip(present, x1, y1, x2, y2, strict=True)}
+def pixel_extents(segm: np.ndarray, ids: Iterable[int] | None = None) -> dict[int, tuple[int, int, int, int]]:
+    """(x1, y1, x2, y2) of every id present in a uint8 mask, or of those of `ids` present.
+
+    One counting pass finds the ids present; then each wanted id costs a comparison and two
+    reductions, cheaper than marking all 256 ids by column and row when, as in our frames,
+    a mask holds a handful of ids.
+    """
+    counts = np.bincount(segm.ravel(), minlength=256)
+    wanted = np.flatnonzero(counts) if ids is None else sorted({i for i in ids if 0 <= i < 256 and counts[i]})
+    out = {}
+    for object_id in wanted:
+        mask = segm == object_id
+        rows = np.flatnonzero(mask.any(axis=1))
+        y1, y2 = int(rows[0]), int(rows[-1])
+        cols = np.flatnonzero(mask[y1 : y2 + 1].any(axis=0))
+        out[int(object_id)] = (int(cols[0]), y1, int(cols[-1]), y2)
+    return out
 
 
 def boxes_from_mask(segm: np.ndarray, object_ids: list[int], convention: str = "llara") -> list[Box]:
@@ -57,7 +62,7 @@ def boxes_from_mask(segm: np.ndarray, object_ids: list[int], convention: str = "
     if segm.dtype != np.uint8 or segm.ndim != 2:
         raise ValueError(f"segmentation must be a 2-D uint8 mask, got {segm.dtype} {segm.shape}")
     height, width = segm.shape
-    extents = pixel_extents(segm)
+    extents = pixel_extents(segm, object_ids)
     out = []
     for object_id in object_ids:
         if object_id not in extents:

@@ -4,15 +4,15 @@ episodes."""
 
 from __future__ import annotations
 
-import io
 from typing import Any
 
 import numpy as np
-from PIL import Image
 
 from llara_data.annotate.boxes import boxes_from_mask
 from llara_data.annotate.moved import moved_object_from_masks
 from llara_data.episode import Action, Episode, View
+from llara_data.record.mcap_reader import EncodedView
+from llara_data.record.png import encode_png
 from llara_data.text.coordinates import clockwise_degrees, table_to_front_norm
 
 PROMPT_ONLY = "prompt"  # the role of objects shown only in prompt images, never on the table
@@ -21,10 +21,14 @@ Rows = dict[str, list[dict[str, Any]]]
 
 
 def png_bytes(rgb: np.ndarray) -> bytes:
-    """Lossless, deterministic PNG encoding of an RGB frame."""
-    buffer = io.BytesIO()
-    Image.fromarray(rgb).save(buffer, format="PNG", compress_level=1)
-    return buffer.getvalue()
+    """Lossless, deterministic PNG encoding of an RGB frame (the MCAP writer's encoding)."""
+    return encode_png(np.asarray(rgb))
+
+
+def view_png(view: View) -> bytes:
+    """The view's image as PNG: the bytes its MCAP file holds when it was read with them
+    kept (no decoding, no re-encoding), else freshly encoded."""
+    return view.png if isinstance(view, EncodedView) else png_bytes(view.rgb)
 
 
 def frame_ref(episode_id: str, view: str, frame: str) -> str:
@@ -47,7 +51,7 @@ def _image_rows(
                 "view": view_name,
                 "width": width,
                 "height": height,
-                "image": {"bytes": png_bytes(view.rgb), "path": frame_ref(episode_id, view_name, frame)},
+                "image": {"bytes": view_png(view), "path": frame_ref(episode_id, view_name, frame)},
                 "hidden_object_ids": [i for i in ids if i not in visible],
             }
         )

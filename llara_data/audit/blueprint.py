@@ -18,7 +18,8 @@ reads an answer beside the image it describes:
 
 The RGB views leave the masks out, so object colours are seen as they are (a name says "red
 block": the block must look red); the masks have their own views. The side panels start
-collapsed and the time panel shows only its controls, to give the views the room.
+collapsed and the time panel shows only its controls, to give the views the room; the
+timeline opens at the first step, paused (`time_panel`).
 """
 
 from __future__ import annotations
@@ -133,12 +134,30 @@ def episode_tab(layout: EpisodeLayout) -> rrb.Container:
     return rrb.Horizontal(pictures, right, column_shares=[1.15, 1.0], name=layout.title)
 
 
+def time_panel() -> rrb.TimePanel:
+    """The step timeline, paused: the recording opens at its first step and stays where the
+    reviewer steps to.
+
+    The viewer's default is to follow the latest data, which for a file means the last step
+    (the final observation, where no action or sample is shown), and following snaps back
+    there after each step back. Paused alone keeps following in force (a paused follower
+    starts at the end); a loop mode other than off ends following, so a paused timeline
+    starts at its first step. Looping over the whole recording is what play then does."""
+    return rrb.TimePanel(timeline=STEP_TIMELINE, state="collapsed", fps=1.0, play_state="paused", loop_mode="all")
+
+
+def opening_blueprint() -> rrb.Blueprint:
+    """Only the time panel, sent before any data: the viewer then meets the timeline paused,
+    where the full layout, sent once every episode is logged, would come too late."""
+    return rrb.Blueprint(time_panel(), collapse_panels=False)
+
+
 def audit_blueprint(layouts: list[EpisodeLayout]) -> rrb.Blueprint:
     """A tab per episode, the first one open, and the time panel on the step timeline."""
     return rrb.Blueprint(
         rrb.Tabs(*(episode_tab(layout) for layout in layouts), active_tab=0),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline=STEP_TIMELINE, state="collapsed", fps=1.0),
+        time_panel(),
         collapse_panels=False,
     )

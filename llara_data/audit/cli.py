@@ -120,7 +120,9 @@ def cmd_audit(args: argparse.Namespace) -> int:
     path = result.path
     samples = ", ".join(f"{k} {v}" for k, v in result.samples.items()) or "none"
     print(f"Audit:     {path}")
-    print(f"Episodes:  {len(result.episodes)} ({', '.join(result.episode_ids)})")
+    count = len(result.episodes)
+    found = f"{count} episode{'s' * (count != 1)} (all there are)" if result.all_there_are else str(count)
+    print(f"Episodes:  {found}: {', '.join(result.episode_ids)}")
     print(f"Samples:   {samples}")
     if (args.spawn or args.serve) and storage.is_remote(path):
         _fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")

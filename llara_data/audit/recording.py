@@ -13,7 +13,8 @@ Entity layout (stable: tests, screenshots and users' own blueprints rely on it).
     <ep>/front/rgb, <ep>/top/rgb           Image, at every step
     <ep>/front/segmentation, .../top/...   SegmentationImage (object ids), at every step
     <ep>/front/boxes, <ep>/top/boxes       Boxes2D, pixel edges, labels = names, class ids = object ids
-    <ep>/front/action/points               Points2D "pick" and "place", at front-image pixel centres
+    <ep>/front/action/points               Points2D pick (green) and place (red), at front-image pixel centres
+    <ep>/front/action/labels               Points2D "pick" and "place", small markers above the moved object
     <ep>/front/action/arrow                Arrows2D pick -> place, labelled "<primitive> <object>: rotate N°"
     <ep>/rotation_deg                      Scalars, the action's rotation in degrees
     <ep>/prompt                            TextDocument (markdown, static): prompt, task, objects
@@ -39,11 +40,7 @@ from __future__ import annotations
 
 import colorsys
 import math
-import os
 import re
-import shutil
-import tempfile
-import uuid
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -54,7 +51,7 @@ import numpy as np
 import rerun as rr
 
 from llara_data import storage
-from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint
+from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint, opening_blueprint
 from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Episode, PromptAsset
 
 Row = Mapping[str, Any]
@@ -76,6 +73,11 @@ _ARROW_COLOR = (255, 255, 255)
 DATASET_ORDER: tuple[str, ...] = (
     "inbc", "dinbc", "dinbc_l", "rt2", "rt2_image", "loc", "det", "act", "fut", "spa", "temp",
 )  # fmt: skip
+
+# The "pick" / "place" words: this many pixels above the moved object's box, or above the
+# point where the box is unknown (a label is about 5 image pixels tall at the default zoom).
+_LABEL_GAP = 8.0
+_LABEL_LIFT = 20.0
 
 # Margin (pixels) kept around a prompt object when its reference view is framed on it.
 _ASSET_MARGIN = 10
@@ -114,20 +116,19 @@ def write_audit(
     """Log every item to one `.rrd` at `out` (a local path or an fsspec URL), with the
     default blueprint, and return its location.
 
-    The file is written under a temporary name (beside `out`, or in a local scratch
-    directory for a remote `out`) and moved into place once the recording is flushed and
-    closed, so `out` is either the old file or a complete new one. Items are consumed one
-    at a time, so a lazy iterable keeps only one episode in memory.
+    The recording is made in memory and written with the storage layer's atomic write, so
+    `out` is either the old file or a complete new one, and a write error (a full disk) is
+    an ordinary OSError naming `out`; Rerun's own file sink is not used, as it reports such
+    errors only on its console. Items are consumed one at a time, so a lazy iterable keeps
+    only one episode's inputs in memory (the encoded recording grows with the episodes).
     """
     loc = storage.location(out)
-    scratch = Path(tempfile.mkdtemp(prefix="llara-audit-")) if storage.is_remote(loc) else Path(loc).parent
-    scratch.mkdir(parents=True, exist_ok=True)
-    # Not mkstemp: the sink creates the file itself, with the usual permissions (mkstemp's are 0600).
-    tmp = scratch / f".{storage.basename(loc)}.{os.getpid()}.{uuid.uuid4().hex}.tmp"
     rec = rr.RecordingStream(application_id)
     try:
         rec.set_log_time_enabled(False)
-        rec.save(tmp)
+        memory = rec.memory_recording()
+        # Before any data: a viewer that met a step first would follow it to the last one.
+        rec.send_blueprint(opening_blueprint(), make_active=True, make_default=False)
         layouts: list[EpisodeLayout] = []
         seen: set[str] = set()
         for item in items:
@@ -139,16 +140,10 @@ def write_audit(
             raise ValueError("no episodes to audit")
         rec.send_recording_name(recording_name or f"llara-data audit: {len(layouts)} episode(s)")
         rec.send_blueprint(audit_blueprint(layouts), make_active=True, make_default=True)
-        rec.flush()
-        rec.disconnect()  # closes the file sink, which writes the footer
-        storage.put(tmp, loc)
-    except BaseException:
-        rec.disconnect()
-        tmp.unlink(missing_ok=True)
-        raise
+        data = memory.drain_as_bytes()
     finally:
-        if storage.is_remote(loc):
-            shutil.rmtree(scratch, ignore_errors=True)
+        rec.disconnect()
+    storage.write_bytes(loc, data)
     return loc
 
 
@@ -185,7 +180,8 @@ def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:
             rec.log(f"{root}/{view_name}/segmentation", rr.SegmentationImage(view.segm))
             _log_boxes(rec, f"{root}/{view_name}/boxes", boxes_by_frame.get((str(step), view_name), []))
         front_size = observation.views["front"].rgb.shape[:2]
-        _log_action(rec, root, episode, actions_by_step.get(step), view_size=front_size)
+        front_boxes = boxes_by_frame.get((str(step), "front"), [])
+        _log_action(rec, root, episode, actions_by_step.get(step), front_boxes, view_size=front_size)
         for dataset, by_step in samples.items():
             text = _conversation_markdown(dataset, step, n_steps, by_step.get(step, []), by_step.get(None, []))
             rec.log(f"{root}/conversations/{rr.escape_entity_path_part(dataset)}", _markdown(text))
@@ -252,8 +248,26 @@ def pixel_centre(u: float, v: float, width: int, height: int) -> tuple[float, fl
     return math.floor(u * width + 1e-6) + 0.5, math.floor(v * height + 1e-6) + 0.5
 
 
-def _log_action(rec: rr.RecordingStream, root: str, episode: Episode, row: Row | None, view_size: tuple[int, int]) -> None:
-    """Pick and place points and the arrow between them on the front image, plus the rotation."""
+def label_anchors(pick: np.ndarray, place: np.ndarray, moved_box: Row | None) -> np.ndarray:
+    """Where the "pick" and "place" words go: above the moved object, each the same height
+    over its point (the picked pixel lands on the place point, so, rotation aside, the
+    object's top is as far above the place point as it was above the pick point).
+
+    Rerun writes a point's label just under the point and a box's label just under the box,
+    so a label on the pick point itself sits over the object and under the labels of the
+    boxes around it. Above the moved object's box nothing of the object is written. Without
+    its box (an imported episode, an unknown object) the words go a fixed height above."""
+    lift = pick[1] - float(moved_box["y1"]) + _LABEL_GAP if moved_box is not None else _LABEL_LIFT
+    anchors = np.array([pick, place], dtype=np.float32)
+    anchors[:, 1] = np.maximum(anchors[:, 1] - lift, 0.0)
+    return anchors
+
+
+def _log_action(
+    rec: rr.RecordingStream, root: str, episode: Episode, row: Row | None, boxes: Sequence[Row], view_size: tuple[int, int]
+) -> None:
+    """Pick and place points and the arrow between them on the front image, their words
+    above the moved object, and the rotation."""
     action = f"{root}/front/action"
     if row is None:
         rec.log(action, rr.Clear(recursive=True))
@@ -265,9 +279,13 @@ def _log_action(rec: rr.RecordingStream, root: str, episode: Episode, row: Row |
     moved = row.get("moved_object_id")
     what = row["primitive"] if moved is None else f"{row['primitive']} {_object_name(episode, int(moved))}"
     label = f"{what}: rotate {rotation}°"
+    moved_box = next((b for b in boxes if moved is not None and int(b["object_id"]) == int(moved)), None)
+    rec.log(f"{action}/points", rr.Points2D([pick, place], colors=[_PICK_COLOR, _PLACE_COLOR], radii=2.5))
     rec.log(
-        f"{action}/points",
-        rr.Points2D([pick, place], labels=["pick", "place"], colors=[_PICK_COLOR, _PLACE_COLOR], radii=2.5),
+        f"{action}/labels",
+        rr.Points2D(
+            label_anchors(pick, place, moved_box), labels=["pick", "place"], colors=[_PICK_COLOR, _PLACE_COLOR], radii=0.5
+        ),
     )
     rec.log(
         f"{action}/arrow",
@@ -428,10 +446,11 @@ def _sample_markdown(row: Row) -> str:
 
 def _conversation_markdown(dataset: str, step: int, n_steps: int, rows: Sequence[Row], on_prompt: Sequence[Row]) -> str:
     """All samples of one dataset at one step, each with its query and answer, then the
-    dataset's samples on the prompt images (the same at every step)."""
+    dataset's samples on the prompt images (the same at every step). Steps are counted from
+    1 here ("step 1 of 2"), as people count; the `step` timeline and column count from 0."""
     count = f"{len(rows)} sample{'s' if len(rows) != 1 else ''}" if rows else "no sample"
     name = _escape_markdown(dataset)
-    parts = [f"##### {name} · step {step} of {n_steps - 1} · {count}"]
+    parts = [f"##### {name} · step {step + 1} of {n_steps} · {count}"]
     parts += [_sample_markdown(row) for row in rows]
     if on_prompt:
         parts.append(f"##### {name} · on the prompt images · {len(on_prompt)}")

@@ -4,8 +4,9 @@ Each `conversations.gpt` is parsed with `llara_data.text.parse` (or `text.rt2`) 
 compared, at the three decimals the text carries, with the `boxes` and `actions` rows it
 was made from: actions for the behaviour-cloning answers and act, the boxes of the
 sample's frame for loc, det and spa, and of the next frame for fut and temp. Relations
-are recomputed from the boxes (`text.relations`). Work goes shard by shard, so memory
-does not grow with the warehouse.
+are recomputed from the boxes (`text.relations`). COCO's coco_rotation and
+coco_put_on_top samples, whose images have no actions rows, are checked against the boxes
+alone (`_coco_action`). Work goes shard by shard, so memory does not grow with the warehouse.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from llara_data.datasets.bc import SINGLE_STEP, moved_name, state_at
 from llara_data.datasets.dinbc_l import DEFAULT_DESCRIBER, DESCRIBE, reference_image
 from llara_data.datasets.inputs import EpisodeTables, Row, load_episodes
 from llara_data.datasets.registry import shard_of
+from llara_data.importers.coco_actions import MAX_ANGLE, PUT_ON_TOP, ROTATION
 from llara_data.text.describe import Describer
 from llara_data.text.formats import num
 from llara_data.text.parse import (
@@ -162,6 +164,41 @@ def _temp(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
     return [f"no pair {p.ref!r}, {p.ego!r} across frames {t} and {t + 1} has this change"]
 
 
+def _centred(boxes: Sequence[Row], xy: tuple[float, float], name: str | None = None) -> list[Row]:
+    """The boxes (of `name`, if given) whose centre is `xy` at the text's precision."""
+    return [b for b in boxes if (name is None or b["name"] == name) and _same(b["cx"], xy[0]) and _same(b["cy"], xy[1])]
+
+
+def _coco_action(put_on_top: bool) -> Callable[[Row, EpisodeTables, Describer], list[str]]:
+    """COCO images have boxes but no actions: the answer's one step must pick at the centre
+    of a box of the object it names, and place there (a rotation, within +-MAX_ANGLE) or at
+    the centre of another box (put on top, no rotation)."""
+
+    def check(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
+        steps = parse_steps(row["gpt"])
+        if [k for k, _ in steps] != [1]:
+            return [f"steps {[k for k, _ in steps]}, expected [1]"]
+        p, frame = steps[0][1], row["frame"]
+        boxes = ep.boxes_in(frame)
+        moved = _centred(boxes, p.pick, p.name)
+        problems = [] if p.primitive == "pick_place" else [f"primitive {p.primitive}, expected pick_place"]
+        if not moved:
+            problems.append(f"no box of {p.name!r} in frame {frame} is centred at the pick ({num(p.pick[0])}, {num(p.pick[1])})")
+        if put_on_top:
+            if not [b for b in _centred(boxes, p.place) if all(b is not m for m in moved)]:
+                problems.append(f"no other box in frame {frame} is centred at the place ({num(p.place[0])}, {num(p.place[1])})")
+            if p.rotation_deg != 0:
+                problems.append(f"rotation {p.rotation_deg}, putting on top rotates 0")
+        else:
+            if not (_same(p.place[0], p.pick[0]) and _same(p.place[1], p.pick[1])):
+                problems.append("place differs from pick: a rotation leaves the object where it is")
+            if not -MAX_ANGLE <= p.rotation_deg <= MAX_ANGLE:
+                problems.append(f"rotation {p.rotation_deg} is outside [-{MAX_ANGLE}, {MAX_ANGLE}]")
+        return problems
+
+    return check
+
+
 CHECKS: dict[str, Callable[[Row, EpisodeTables, Describer], list[str]]] = {
     "inbc": _plan,
     "dinbc": _plan,
@@ -174,6 +211,8 @@ CHECKS: dict[str, Callable[[Row, EpisodeTables, Describer], list[str]]] = {
     "temp": _temp,
     "rt2": _tokens(lambda a: encode_table(a["pick_pos"], a["place_pos"], a["rotation_deg"])),
     "rt2_image": _tokens(lambda a: encode_image(a["pick_xy"], a["place_xy"], a["rotation_deg"])),
+    ROTATION: _coco_action(put_on_top=False),
+    PUT_ON_TOP: _coco_action(put_on_top=True),
 }
 
 

@@ -3,7 +3,8 @@
 Streamed: first the images the chosen samples need (only their names are held in memory,
 the frames files are read a row batch at a time), then the conversations from DuckDB in
 record batches. Built in a hidden sibling directory and renamed into place, so a
-failed export never leaves a half-written one at the destination.
+failed export never leaves a half-written one at the destination. An export replaces only
+an earlier export (marked by `MARKER`) and never touches the warehouse it reads.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ BATCH_ROWS = 2048
 IMAGE_BATCH_ROWS = 256
 JSON_NAME = "llava.json"
 IMAGES_DIR = "images"
+MARKER = ".llara-data-export"  # in every export's folder: what --overwrite may replace
 
 
 class ExportError(ValueError):
@@ -38,6 +40,29 @@ class ExportSummary:
     out: Path
     samples: int
     images: int
+
+
+def check_destination(warehouse: str | Path, out: Path, overwrite: bool) -> None:
+    """Refuse an `out` whose replacement would lose data: the warehouse itself, a folder
+    inside it or holding it, a file, or a non-empty folder that is not an earlier export
+    (`--overwrite` replaces only those)."""
+    root = storage.location(warehouse)
+    target = Path(os.path.realpath(out))
+    if not storage.is_remote(root):
+        home = Path(os.path.realpath(root))
+        if target == home or home in target.parents or target in home.parents:
+            raise ExportError(f"--out {out} would overwrite the warehouse {root}; choose a folder outside it")
+    if not target.exists():
+        return
+    if not target.is_dir():
+        raise ExportError(f"--out {out} exists and is not a folder; choose another --out")
+    names = {p.name for p in target.iterdir()}
+    if not names:
+        return
+    if MARKER not in names and not names <= {JSON_NAME, IMAGES_DIR}:
+        raise ExportError(f"{out} is not empty and holds no earlier export; choose another --out (--overwrite cannot replace it)")
+    if not overwrite:
+        raise ExportError(f"{out} exists and is not empty; choose another --out or pass --overwrite")
 
 
 def _selection(con: duckdb.DuckDBPyConnection, dataset: str, aux_config: str | None) -> tuple[str, list[str]]:
@@ -99,8 +124,7 @@ def export_llava(
 
     Image paths in the JSON are relative to `<out>/images` (LLaVA's `--image_folder`).
     """
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise ExportError(f"{out} exists and is not empty; choose another --out or pass --overwrite")
+    check_destination(warehouse, out, overwrite)
     try:
         con = connect(warehouse)
     except SqlError as exc:
@@ -112,14 +136,21 @@ def export_llava(
         (partial / IMAGES_DIR).mkdir(parents=True)
         images = _write_images(warehouse, con, selection, params, partial / IMAGES_DIR)
         samples = _write_json(con, selection, params, partial / JSON_NAME)
-        if out.exists():
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
-            os.replace(out, old)
-            os.replace(partial, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(partial, out)
+        put_in_place(partial, out)
     finally:
         con.close()
         shutil.rmtree(partial, ignore_errors=True)
     return ExportSummary(out, samples, images)
+
+
+def put_in_place(partial: Path, out: Path) -> None:
+    """Mark a finished export folder as ours and move it to `out`, replacing an earlier
+    export there: `out` is the old export or the new one, never half of either."""
+    (partial / MARKER).write_text("llara-data export: --overwrite may replace this folder\n")
+    if out.exists():
+        old = out.parent / f".{out.name}.old-{os.getpid()}"
+        os.replace(out, old)
+        os.replace(partial, out)
+        shutil.rmtree(old)
+    else:
+        os.replace(partial, out)

@@ -48,11 +48,13 @@ class ImportSummary:
 
     mcap_paths: list[str] = field(default_factory=list)
     rejects: list[dict[str, str]] = field(default_factory=list)
+    present: int = 0  # usable inputs whose episode the warehouse already held
 
     def extend(self, other: ImportSummary) -> None:
         """Add another summary's files and rejects (workers' summaries are merged this way)."""
         self.mcap_paths.extend(other.mcap_paths)
         self.rejects.extend(other.rejects)
+        self.present += other.present
 
 
 def imported_episode_id(episode: Episode) -> str:
@@ -77,7 +79,7 @@ def record_results(results: Iterable[ImportResult], warehouse: str | Path, run_i
         episode = result.episode
         path = mcap_path(warehouse, episode.task, imported_episode_id(episode))
         try:
-            write_episode(episode, path)
+            write_episode(episode, path, durable=False)  # the run's commit syncs it
         except ValueError as exc:
             summary.rejects.append(reject_row(result.source_path, f"cannot record the episode: {exc}", run_id))
             continue

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import io
 import os
-import re
+import posixpath
 import struct
 import zipfile
 import zlib
@@ -62,7 +62,27 @@ SOURCE = "vima"
 EPISODE_FILES = ("obs.pkl", "action.pkl", "trajectory.pkl")
 END_EFFECTORS = {"suction": "pick_place", "spatula": "push"}  # end effector -> primitive
 ROLE_PREFIXES = {"dragged_obj": "dragged", "swept_obj": "dragged", "base_obj": "base", "bounds": "base"}
-TASK_RE = re.compile(r"[A-Za-z0-9_]+")  # a task becomes a folder name under mcap/
+# VIMA-Bench's tasks, the names of VIMA-Data's task folders; a folder of another name is
+# no task (a typo, or a zip entry like `../../evil_task/`), and its episodes are rejected.
+VIMA_TASKS = (
+    "follow_motion",
+    "follow_order",
+    "manipulate_old_neighbor",
+    "novel_adj",
+    "novel_adj_and_noun",
+    "novel_noun",
+    "pick_in_order_then_restore",
+    "rearrange",
+    "rearrange_then_restore",
+    "rotate",
+    "same_shape",
+    "same_texture",
+    "scene_understanding",
+    "sweep_without_exceeding",
+    "sweep_without_touching",
+    "twist",
+    "visual_manipulation",
+)
 MAX_SEGMENT_ID = 255
 
 
@@ -136,29 +156,48 @@ def _read_member(zip_path: str, name: str, entry: ZipEntry) -> bytes:
 def _source(
     task: str, source_path: str, folder: str, zip_path: str | None = None, members: dict[str, ZipEntry] | None = None
 ) -> VimaSource | Rejected:
-    if not TASK_RE.fullmatch(task):
-        return Rejected(source_path, f"cannot tell the task: parent folder name {task!r} is not letters, digits or '_'")
+    if task not in VIMA_TASKS:
+        return Rejected(source_path, f"unknown task {task!r} (the parent folder's name is not one of VIMA-Bench's tasks)")
     return VimaSource(task, source_path, folder, zip_path, members or {})
+
+
+def _entry_name(name: str) -> str | None:
+    """A zip entry's name as a clean relative path (`a/./b//c` is `a/b/c`, `a/../b` is `b`),
+    or None for one that would lie outside the archive (absolute, or `../` above its root)."""
+    name = name.replace("\\", "/")
+    if name.startswith("/") or (len(name) > 1 and name[1] == ":"):
+        return None
+    clean = posixpath.normpath(name)
+    return None if clean == ".." or clean.startswith("../") else clean.removeprefix("./")
 
 
 def _find_in_zip(path: Path) -> Iterator[VimaSource | Rejected]:
     try:
         with zipfile.ZipFile(path) as archive:
-            infos = archive.infolist()
+            infos = [i for i in archive.infolist() if not i.is_dir()]
     except (OSError, zipfile.BadZipFile) as exc:
         yield Rejected(str(path), f"cannot read the zip file ({type(exc).__name__}: {exc})")
         return
-    folders = {i.filename.rpartition("/")[0] for i in infos if i.filename.rpartition("/")[2] in EPISODE_FILES}
+    names = {i.filename: _entry_name(i.filename) for i in infos}
+    outside = [i.filename for i in infos if names[i.filename] is None]
+    escaping = sorted({n.rpartition("/")[0] for n in outside if n.rpartition("/")[2] in EPISODE_FILES})
+    for folder in escaping:  # an episode folder, by its files, whose names would leave the archive
+        yield Rejected(f"{path}/{folder}", f"zip entries {folder + '/'!r} lie outside the archive; not read")
+    strays = [n for n in outside if not any(n.startswith(folder + "/") for folder in escaping)]
+    if strays:
+        yield Rejected(str(path), f"{len(strays)} zip entries lie outside the archive and were not read, e.g. {strays[0]!r}")
+    clean = [(i, names[i.filename]) for i in infos if names[i.filename] is not None]
+    folders = {name.rpartition("/")[0] for _, name in clean if name.rpartition("/")[2] in EPISODE_FILES}
     members: dict[str, dict[str, ZipEntry]] = defaultdict(dict)
-    for info in infos:
-        parent = info.filename
-        while parent and not info.is_dir():  # the nearest episode folder above the file, if any
+    for info, name in clean:
+        parent = name
+        while parent:  # the nearest episode folder above the file, if any
             parent = parent.rpartition("/")[0]
             if parent in folders:
                 entry = (info.header_offset, info.compress_size, info.compress_type, info.CRC)
-                members[parent][info.filename[len(parent) + 1 :]] = entry
+                members[parent][name[len(parent) + 1 :]] = entry
                 break
-    if not folders:
+    if not folders and not outside:
         yield Rejected(str(path), "no VIMA-Data episode in the zip (no folder with obs.pkl, action.pkl or trajectory.pkl)")
     for folder in sorted(folders):
         task = folder.rpartition("/")[0].rpartition("/")[2]

@@ -1,7 +1,7 @@
 """`llara-data eval`: score a policy in the simulator, per task and partition, as the paper does.
 
     llara-data eval [--policy oracle-text|openai|MODULE:ATTR] [--tasks a,b|all] [--partition L1,L2,L3|all]
-                    [--episodes N] [--seed S] [--dataset inbc|dinbc|rt2|rt2_image]
+                    [--episodes-per-task N] [--seed S] [--dataset inbc|dinbc|rt2|rt2_image]
                     [--describe names|oracle-boxes|MODULE:ATTR] [--drop-prob P] [--random-on-parse-failure]
                     [--action-prompt [random|INDEX]] [--templates DIR] [--base-url URL] [--model NAME]
                     [--api-key KEY] [--timeout S] [--retries N] [--max-tokens N] [--warehouse DIR]
@@ -55,7 +55,8 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add("--tasks", type=_names, default=("all",), metavar="A,B", help="comma-separated tasks, or all (default)")
     add("--partition", dest="partitions", type=_names, default=("L1", "L2", "L3"), metavar="L1,L2",
         help="comma-separated partitions L1..L4, or all (default L1,L2,L3)")  # fmt: skip
-    add("--episodes", type=int, default=20, metavar="N", help="episodes per task and partition (default 20)")
+    add("--episodes-per-task", "--episodes", dest="episodes", type=int, default=20, metavar="N",
+        help="episodes per task and partition (default 20; --episodes is the same flag)")  # fmt: skip
     add("--seed", type=int, default=0, metavar="S", help="first evaluation seed, offset by 1e9 from training seeds (default 0)")
     add("--dataset", default="inbc", choices=("inbc", "dinbc", "rt2", "rt2_image"), help="query format (default inbc)")
     add("--describe", metavar="HOW",
@@ -63,7 +64,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add("--drop-prob", type=float, default=0.0, metavar="P", help="ignore each action with probability P (default 0)")
     add("--random-on-parse-failure", action="store_true", help="execute a random action when an answer does not parse")
     add("--action-prompt", nargs="?", const="random", metavar="random|INDEX",
-        help="add an action prompt from schemas/templates/action_prompt.json: seeded random (no value) or fixed")  # fmt: skip
+        help="add an action prompt from the action_prompt pool: seeded random (no value) or fixed")  # fmt: skip
     add("--templates", dest="templates_dir", metavar="DIR", help="template pools the training data was made with")
     add("--base-url", metavar="URL", help="openai: endpoint base (default $OPENAI_BASE_URL or http://127.0.0.1:8000/v1)")
     add("--model", metavar="NAME", help="openai: model name (default $LLARA_EVAL_MODEL)")
@@ -156,7 +157,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     config = replace(config, warehouse=warehouse)
     for key, value in PREFECT_DEFAULTS.items():
         os.environ.setdefault(key, value)
-    from flows.evaluate import run_evaluation
+    from llara_data_flows.evaluate import run_evaluation
 
     seeds = eval_seeds(config.seed, config.episodes)
     units = config.units()

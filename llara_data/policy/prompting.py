@@ -119,5 +119,5 @@ def dialect(dataset: str, describe: str | None = None, templates: Templates | No
 
 
 def action_prompts(templates: Templates | None = None) -> tuple[str, ...]:
-    """The action-prompt pool (`schemas/templates/action_prompt.json`, or the user's)."""
+    """The action-prompt pool (`llara_data/schemas/templates/action_prompt.json`, or the user's)."""
     return (templates or Templates()).pool(ACTION_PROMPT_POOL).templates

@@ -16,12 +16,17 @@ are package data in `llara_data/record/schemas/`):
     /prompt_assets    one message per PromptAsset: name, kind, object_ids, views
     /action           one message per Action, at the time of the observation it acts on
 
-Images, protobuf foxglove.CompressedImage with lossless PNG bytes:
+Images, protobuf foxglove.CompressedImage with lossless PNG bytes, and masks, protobuf
+foxglove.RawImage with encoding "mono8" (one uint8 object id per pixel, rows of `width`
+bytes; the chunk's zstd compresses them):
 
     /camera/<view>/image                 RGB, one per observation
-    /camera/<view>/segmentation          grayscale uint8 object-id mask, one per observation
+    /camera/<view>/segmentation          object-id mask, one per observation
     /prompt/<asset>/<view>/image         a prompt asset's RGB image, at time 0
     /prompt/<asset>/<view>/segmentation  its mask, at time 0
+
+Format version 1 stored masks as greyscale PNG in foxglove.CompressedImage; the reader
+still reads such files.
 
 Observation images carry frame id "camera_<view>"; prompt images carry none, since they
 are reference pictures rather than views of this scene.
@@ -51,8 +56,10 @@ from typing import Any
 
 from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # written; 2: masks as RawImage mono8
+READABLE_FORMAT_VERSIONS = (1, 2)
 NS_PER_STEP = 1_000_000_000
+METADATA_NAME = "llara-data"  # the metadata record of how an episode was made (e.g. the collect key)
 
 TOPIC_EPISODE = "/episode"
 TOPIC_OBJECTS = "/objects"
@@ -70,6 +77,7 @@ IMAGE_KIND = "image"
 SEGMENTATION_KIND = "segmentation"
 CALIBRATION_KIND = "calibration"
 PNG_FORMAT = "png"
+MASK_ENCODING = "mono8"
 
 
 def camera_topic(view: str, kind: str) -> str:

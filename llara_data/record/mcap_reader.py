@@ -13,12 +13,13 @@ import struct
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NamedTuple, NoReturn
 
 import numpy as np
 import zstandard
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf.message import DecodeError
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
@@ -29,6 +30,8 @@ from PIL import Image
 from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.record import layout
+from llara_data.record.mcap_file import read_messages
+from llara_data.record.png import png_header
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -55,19 +58,37 @@ _INPUT_ERRORS = (
 )
 
 
-def read_episode(path: str | Path) -> Episode:
+class EncodedView(View):
+    """A view read with `keep_png`: its RGB image is still the PNG bytes the file holds, so
+    annotation can store them as they are; the pixels are decoded only if `rgb` is asked for."""
+
+    def __init__(self, png: bytes, segm: np.ndarray, size: tuple[int, int]) -> None:
+        self.png, self.segm, self.size = png, segm, size  # size: (height, width)
+        self._rgb: np.ndarray | None = None
+
+    @property  # type: ignore[override]
+    def rgb(self) -> np.ndarray:
+        if self._rgb is None:
+            self._rgb = _decode_png(self.png, "RGB")
+        return self._rgb
+
+
+def read_episode(path: str | Path, keep_png: bool = False) -> Episode:
     """The episode stored in `path`, equal to the one written (images bit-exact).
 
+    With `keep_png`, RGB images whose PNG header checks out stay encoded (`EncodedView`);
+    their data is covered by the MCAP chunk CRCs, which the reader checks.
     Raises McapEpisodeError for a missing, truncated or corrupt file, a missing required
     topic, a mask whose size differs from its image, or observation/action counts that
     disagree.
     """
     with _input_errors(str(path)):
-        return _EpisodeReader(str(path)).episode()
+        return _EpisodeReader(str(path), keep_png).episode()
 
 
 def read_episode_meta(path: str | Path) -> dict[str, Any]:
-    """The /episode fields plus "objects" (a list of ObjectInfo), without decoding images.
+    """The /episode fields plus "objects" (a list of ObjectInfo) and "recorded" (the
+    `llara-data` metadata record, {} when the file has none), without decoding images.
 
     Cheap enough for listing many files: only the chunks holding those two topics are read.
     Raises McapEpisodeError like `read_episode`.
@@ -90,8 +111,8 @@ def _input_errors(path: str) -> Iterator[None]:
 class _EpisodeReader:
     """One pass over one file, collecting messages by topic, then checks and assembly."""
 
-    def __init__(self, path: str) -> None:
-        self.path = path
+    def __init__(self, path: str, keep_png: bool = False) -> None:
+        self.path, self.keep_png = path, keep_png
         try:
             data = storage.read_bytes(storage.location(path))
         except FileNotFoundError:
@@ -102,6 +123,7 @@ class _EpisodeReader:
             self.fail("not an MCAP file (bad magic bytes at the start)")
         if len(data) < 2 * len(MCAP_MAGIC) or data[-len(MCAP_MAGIC) :] != MCAP_MAGIC:
             self.fail("truncated MCAP file (no closing magic bytes; the write did not finish)")
+        self.data = data
         self.reader = SeekingReader(io.BytesIO(data), validate_crcs=True)
 
     def fail(self, reason: str) -> NoReturn:
@@ -115,17 +137,19 @@ class _EpisodeReader:
             singles[channel.topic].append(self.json(schema, channel, message))
         meta = self.episode_fields(self.single(singles, layout.TOPIC_EPISODE))
         meta["objects"] = self.objects(self.single(singles, layout.TOPIC_OBJECTS))
+        meta["recorded"] = next((dict(m.metadata) for m in self.reader.iter_metadata() if m.name == layout.METADATA_NAME), {})
         return meta
 
     def episode(self) -> Episode:
         singles: dict[str, list[dict[str, Any]]] = {layout.TOPIC_EPISODE: [], layout.TOPIC_OBJECTS: []}
         actions: list[Action] = []
         asset_messages: list[dict[str, Any]] = []
-        frames: dict[tuple[str, str], dict[int, np.ndarray]] = {}  # (view, kind) -> step -> pixels
-        prompt_frames: dict[tuple[str, str, str], np.ndarray] = {}  # (asset, view, kind) -> pixels
+        frames: dict[tuple[str, str], dict[int, Pixels]] = {}  # (view, kind) -> step -> pixels
+        prompt_frames: dict[tuple[str, str, str], Pixels] = {}  # (asset, view, kind) -> pixels
         poses: dict[int, dict[int, Pose]] = {}  # step -> object id -> pose
 
-        for schema, channel, message in self.reader.iter_messages(log_time_order=False):
+        fast = read_messages(self.data)  # None: the library reads it (and says what is wrong)
+        for schema, channel, message in fast if fast is not None else self.reader.iter_messages(log_time_order=False):
             topic = channel.topic
             if topic in singles:
                 singles[topic].append(self.json(schema, channel, message))
@@ -141,12 +165,12 @@ class _EpisodeReader:
                 by_step = frames.setdefault((view, kind), {})
                 if step in by_step:
                     self.fail(f"{topic}: two messages for observation {step}")
-                by_step[step] = self.png(schema, channel, message, kind)
+                by_step[step] = self.pixels(schema, channel, message, kind)
             elif match := layout.PROMPT_TOPIC_RE.fullmatch(topic):
                 asset, view, kind = match.groups()
                 if (asset, view, kind) in prompt_frames:
                     self.fail(f"{topic}: more than one message")
-                prompt_frames[asset, view, kind] = self.png(schema, channel, message, kind)
+                prompt_frames[asset, view, kind] = self.pixels(schema, channel, message, kind)
             elif topic == layout.TOPIC_TF:
                 transform = self.proto(schema, channel, message, FrameTransform)
                 if match := layout.OBJECT_FRAME_RE.fullmatch(transform.child_frame_id):
@@ -179,7 +203,7 @@ class _EpisodeReader:
 
     def observations(
         self,
-        frames: dict[tuple[str, str], dict[int, np.ndarray]],
+        frames: dict[tuple[str, str], dict[int, Pixels]],
         poses: dict[int, dict[int, Pose]],
         n_actions: int,
     ) -> list[Observation]:
@@ -214,7 +238,7 @@ class _EpisodeReader:
         return observations
 
     def prompt_assets(
-        self, messages: list[dict[str, Any]], frames: dict[tuple[str, str, str], np.ndarray]
+        self, messages: list[dict[str, Any]], frames: dict[tuple[str, str, str], Pixels]
     ) -> dict[str, PromptAsset]:
         assets: dict[str, PromptAsset] = {}
         topic = layout.TOPIC_PROMPT_ASSETS
@@ -241,12 +265,15 @@ class _EpisodeReader:
             self.fail(f"{layout.prompt_topic(asset, view, kind)} belongs to no asset on {topic}")
         return assets
 
-    def view(self, rgb: np.ndarray, segm: np.ndarray, where: str) -> View:
-        if segm.shape != rgb.shape[:2]:
+    def view(self, rgb: Pixels, segm: np.ndarray, where: str) -> View:
+        size = rgb.size if isinstance(rgb, _Png) else rgb.shape[:2]
+        if segm.shape != size:
             self.fail(
                 f"segmentation size mismatch: {where} is {segm.shape[1]}x{segm.shape[0]} "
-                f"but its image is {rgb.shape[1]}x{rgb.shape[0]}"
+                f"but its image is {size[1]}x{size[0]}"
             )
+        if isinstance(rgb, _Png):
+            return EncodedView(rgb.data, segm, size)
         return View(rgb=rgb, segm=segm)
 
     # --- JSON messages -------------------------------------------------------------
@@ -262,8 +289,9 @@ class _EpisodeReader:
     def episode_fields(self, message: dict[str, Any]) -> dict[str, Any]:
         topic = layout.TOPIC_EPISODE
         version = self.field(message, "format_version", int, topic)
-        if version != layout.FORMAT_VERSION:
-            self.fail(f"{topic}: format_version {version} is not supported (expected {layout.FORMAT_VERSION})")
+        if version not in layout.READABLE_FORMAT_VERSIONS:
+            readable = " or ".join(map(str, layout.READABLE_FORMAT_VERSIONS))
+            self.fail(f"{topic}: format_version {version} is not supported (expected {readable})")
         fields: dict[str, Any] = {
             key: self.field(message, key, kind, topic)
             for key, kind in (
@@ -358,17 +386,47 @@ class _EpisodeReader:
         except DecodeError:
             self.fail(f"{channel.topic}: message is not a valid {name}")
 
-    def png(self, schema: Schema | None, channel: Channel, message: Message, kind: str) -> np.ndarray:
-        """Decoded pixels: RGB for an image, one uint8 channel for a segmentation mask."""
+    def pixels(self, schema: Schema | None, channel: Channel, message: Message, kind: str) -> Pixels:
+        """An image's RGB pixels (or, with `keep_png`, its checked PNG bytes), or a mask's ids:
+        a RawImage mono8 (format 2) or a greyscale PNG (format 1)."""
+        want = "RGB" if kind == layout.IMAGE_KIND else "L"
+        if kind == layout.SEGMENTATION_KIND and schema is not None and schema.name == RawImage.DESCRIPTOR.full_name:
+            raw = self.proto(schema, channel, message, RawImage)
+            if raw.encoding != layout.MASK_ENCODING or raw.step != raw.width or len(raw.data) != raw.width * raw.height:
+                self.fail(f"{channel.topic}: expected a {layout.MASK_ENCODING} mask of {raw.width}x{raw.height} bytes")
+            return np.frombuffer(raw.data, np.uint8).reshape(raw.height, raw.width).copy()
         image = self.proto(schema, channel, message, CompressedImage)
         if image.format != layout.PNG_FORMAT:
             self.fail(f"{channel.topic}: image format is {image.format!r}, expected lossless png")
         try:
-            with Image.open(io.BytesIO(image.data), formats=["PNG"]) as decoded:
-                mode, pixels = decoded.mode, np.array(decoded)
-        except (OSError, ValueError, Image.DecompressionBombError) as exc:
-            self.fail(f"{channel.topic}: image data is not a readable PNG ({type(exc).__name__})")
-        want = "RGB" if kind == layout.IMAGE_KIND else "L"
-        if mode != want:
-            self.fail(f"{channel.topic}: expected a {want} PNG, got mode {mode}")
-        return pixels
+            width, height, mode = png_header(image.data)
+        except ValueError:
+            mode = None  # not our kind of PNG: decoding says what is wrong with it
+        if mode == want and kind == layout.IMAGE_KIND and self.keep_png:
+            return _Png(image.data, (height, width))
+        try:
+            return _decode_png(image.data, want)
+        except ValueError as exc:
+            self.fail(f"{channel.topic}: {exc}")
+
+
+class _Png(NamedTuple):
+    """PNG bytes whose header was checked, and the (height, width) it gives."""
+
+    data: bytes
+    size: tuple[int, int]
+
+
+Pixels = np.ndarray | _Png
+
+
+def _decode_png(data: bytes, want: str) -> np.ndarray:
+    """Decoded pixels of PNG bytes, which must be of mode `want` (RGB, or L for a mask)."""
+    try:
+        with Image.open(io.BytesIO(data), formats=["PNG"]) as decoded:
+            mode, pixels = decoded.mode, np.array(decoded)
+    except (OSError, ValueError, Image.DecompressionBombError) as exc:
+        raise ValueError(f"image data is not a readable PNG ({type(exc).__name__})") from None
+    if mode != want:
+        raise ValueError(f"expected a {want} PNG, got mode {mode}")
+    return pixels

@@ -1,15 +1,19 @@
 """Write one `Episode` to one MCAP file (topic layout: `llara_data.record.layout`).
 
 Every later stage reads episodes back from these files, so writing must be lossless
-(PNG, exact JSON floats), deterministic (same episode, same bytes: no wall clock,
-fixed field order) and atomic (readers never see a half-written file).
+(PNG images, raw masks, exact JSON floats), deterministic (same episode, same bytes: no
+wall clock, fixed field order) and atomic (readers never see a half-written file).
+
+Each image is encoded once, here: annotation copies these PNG bytes into the `frames`
+table as they are. Masks are stored raw (foxglove.RawImage, mono8) and left to the MCAP
+chunk's zstd, which compresses them smaller than PNG does, at a fraction of the cost.
 """
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Callable, Iterable
+from functools import cache
 from pathlib import Path
 from typing import IO, Any
 
@@ -18,26 +22,35 @@ from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.message import Message as ProtoMessage
 from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType, Writer
-from mcap_protobuf.schema import register_schema
-from PIL import Image
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, PromptAsset, View
 from llara_data.record import layout
+from llara_data.record.mcap_file import EpisodeMcap
+from llara_data.record.mcap_reader import EncodedView
+from llara_data.record.png import encode_png
 
 
-def write_episode(episode: Episode, path: str | Path) -> str:
+def write_episode(
+    episode: Episode, path: str | Path, recorded: dict[str, str] | None = None, durable: bool = True
+) -> str:
     """Write `episode` to `path` (a local path or an fsspec URL) atomically; returns its location.
+
+    `recorded` goes into the file's `llara-data` metadata record (`layout.METADATA_NAME`):
+    facts about how the episode was made, such as the collect stage's key.
 
     Locally the file is written under a temporary name in the same directory, fsynced and
     then renamed over `path`; remotely it is uploaded whole (`llara_data.storage`). So a
     crash or an invalid episode never leaves a partial file, and an existing file at
-    `path` stays untouched unless the write succeeds.
+    `path` stays untouched unless the write succeeds. `durable=False` leaves out the fsync
+    (two of them cost about as much as writing a small episode) for the pipeline's stages,
+    whose files the run's commit syncs at once before any table names them.
     Raises ValueError for an episode that cannot be recorded (bad image shape or dtype,
     NaN pose, names unfit for topics, observation count not len(actions) + 1, views that
     differ between observations or lack "front").
@@ -54,16 +67,25 @@ def write_episode(episode: Episode, path: str | Path) -> str:
     for step, observation in enumerate(episode.observations):
         if observation.views.keys() != views:
             raise ValueError(f"observation {step} has views {list(observation.views)}, observation 0 has {list(views)}")
-    with storage.open_atomic(loc) as stream:
-        _write(episode, stream)
+    with storage.open_atomic(loc, durable) as stream:
+        _write(episode, stream, recorded or {})
     return loc
 
 
-class _EpisodeWriter:
-    """An MCAP writer that registers each topic's schema and channel on first use."""
+@cache
+def _protobuf_schema(message_class: type[ProtoMessage]) -> bytes:
+    """A protobuf schema's FileDescriptorSet bytes, built once per process, not per file."""
+    return build_file_descriptor_set(message_class).SerializeToString()
 
-    def __init__(self, stream: IO[bytes]) -> None:
-        self._mcap = Writer(stream, compression=CompressionType.ZSTD)
+
+class _EpisodeWriter:
+    """An MCAP writer that registers each topic's schema and channel on first use.
+
+    `mcap` makes the MCAP writer: ours (`mcap_file.EpisodeMcap`), or for comparison the
+    mcap library's `Writer` with zstd, which writes the same bytes."""
+
+    def __init__(self, stream: IO[bytes], mcap: Callable[[IO[bytes]], Any] = EpisodeMcap) -> None:
+        self._mcap = mcap(stream)
         self._mcap.start(profile="", library="llara-data")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -88,7 +110,8 @@ class _EpisodeWriter:
 
     def proto(self, topic: str, step: int, message: ProtoMessage) -> None:
         name = message.DESCRIPTOR.full_name
-        channel_id = self._channel(topic, name, lambda: register_schema(self._mcap, type(message)), MessageEncoding.Protobuf)
+        register = lambda: self._mcap.register_schema(name, SchemaEncoding.Protobuf, _protobuf_schema(type(message)))  # noqa: E731
+        channel_id = self._channel(topic, name, register, MessageEncoding.Protobuf)
         self._add(channel_id, step, message.SerializeToString(deterministic=True))
 
     def json(self, topic: str, step: int, message: dict[str, Any]) -> None:
@@ -101,34 +124,38 @@ class _EpisodeWriter:
         )
         self._add(channel_id, step, layout.encode_json(message))
 
-    def finish(self) -> None:
+    def finish(self, recorded: dict[str, str]) -> None:
+        if recorded:
+            self._mcap.add_metadata(layout.METADATA_NAME, dict(sorted(recorded.items())))
         self._mcap.finish()
 
 
-def _write(episode: Episode, stream: IO[bytes]) -> None:
-    out = _EpisodeWriter(stream)
+def _write(
+    episode: Episode, stream: IO[bytes], recorded: dict[str, str], mcap: Callable[[IO[bytes]], Any] = EpisodeMcap
+) -> None:
+    out = _EpisodeWriter(stream, mcap)
     out.json(layout.TOPIC_EPISODE, 0, _episode_message(episode))
     out.json(layout.TOPIC_OBJECTS, 0, {"objects": [_object_message(obj) for obj in episode.objects]})
     for name, asset in episode.prompt_assets.items():
         _write_prompt_asset(out, name, asset)
     first = episode.observations[0].views
     for view, camera in layout.CAMERAS.items():
-        if view in first and first[view].rgb.shape[:2] == (camera.height, camera.width):
+        if view in first and np.shape(first[view].segm) == (camera.height, camera.width):  # the image's size too
             _write_camera(out, view, camera)
     for step, observation in enumerate(episode.observations):
         for view, frame in observation.views.items():
             _check_name(view, "view")
             where = f"observation {step} view {view!r}"
-            rgb, segm = _png_pair(frame, where)
+            png, segm = _encoded_pair(frame, where)
             frame_id = layout.camera_frame(view)
-            out.proto(layout.camera_topic(view, layout.IMAGE_KIND), step, _image(rgb, frame_id, step))
-            out.proto(layout.camera_topic(view, layout.SEGMENTATION_KIND), step, _image(segm, frame_id, step))
+            out.proto(layout.camera_topic(view, layout.IMAGE_KIND), step, _image(png, frame_id, step))
+            out.proto(layout.camera_topic(view, layout.SEGMENTATION_KIND), step, _mask(segm, frame_id, step))
         for object_id, (position, rotation) in observation.poses.items():
             child = layout.object_frame(int(object_id))
             out.proto(layout.TOPIC_TF, step, _transform(child, position, rotation, step, f"pose of {child}"))
         if step < len(episode.actions):
             out.json(layout.TOPIC_ACTION, step, _action_message(episode.actions[step]))
-    out.finish()
+    out.finish(recorded)
 
 
 def _episode_message(episode: Episode) -> dict[str, Any]:
@@ -184,10 +211,10 @@ def _write_prompt_asset(out: _EpisodeWriter, name: str, asset: PromptAsset) -> N
     )
     for view, frame in asset.views.items():
         _check_name(view, "view")
-        rgb, segm = _png_pair(frame, f"prompt asset {name!r} view {view!r}")
+        png, segm = _encoded_pair(frame, f"prompt asset {name!r} view {view!r}")
         # no frame id: a prompt image is a reference picture, not a view of this scene in 3-D
-        out.proto(layout.prompt_topic(name, view, layout.IMAGE_KIND), 0, _image(rgb, "", 0))
-        out.proto(layout.prompt_topic(name, view, layout.SEGMENTATION_KIND), 0, _image(segm, "", 0))
+        out.proto(layout.prompt_topic(name, view, layout.IMAGE_KIND), 0, _image(png, "", 0))
+        out.proto(layout.prompt_topic(name, view, layout.SEGMENTATION_KIND), 0, _mask(segm, "", 0))
 
 
 def _write_camera(out: _EpisodeWriter, view: str, camera: layout.Camera) -> None:
@@ -222,26 +249,38 @@ def _floats(values: Iterable[float], n: int, what: str) -> list[float]:
     return out
 
 
-def _png_pair(frame: View, where: str) -> tuple[bytes, bytes]:
-    """PNG bytes of a view's image and mask, after checking they can be read back equal."""
-    rgb, segm = np.asarray(frame.rgb), np.asarray(frame.segm)
-    if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
-        raise ValueError(f"{where}: image must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
-    if segm.dtype != np.uint8 or segm.shape != rgb.shape[:2]:
-        raise ValueError(f"{where}: segmentation must be {rgb.shape[:2]} uint8 like its image, got {segm.shape} {segm.dtype}")
-    return _png(rgb), _png(segm)
-
-
-def _png(array: np.ndarray) -> bytes:
-    """Lossless PNG. Level 1 because encoding dominates write time (level 6 is up to 5x
-    slower on textured frames for about 15% smaller files) and it decodes as fast or faster."""
-    buffer = io.BytesIO()
-    Image.fromarray(array).save(buffer, format="PNG", compress_level=1)
-    return buffer.getvalue()
+def _encoded_pair(frame: View, where: str) -> tuple[bytes, np.ndarray]:
+    """A view's image as PNG bytes (those it was read with, if it came from MCAP) and its
+    mask, after checking both."""
+    segm = np.asarray(frame.segm)
+    if isinstance(frame, EncodedView):
+        height, width = frame.size
+    else:
+        rgb = np.asarray(frame.rgb)
+        if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise ValueError(f"{where}: image must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
+        height, width = rgb.shape[:2]
+    if segm.dtype != np.uint8 or segm.shape != (height, width):
+        raise ValueError(f"{where}: segmentation must be {(height, width)} uint8 like its image, got {segm.shape} {segm.dtype}")
+    png = frame.png if isinstance(frame, EncodedView) else encode_png(rgb)
+    return png, segm
 
 
 def _image(png: bytes, frame_id: str, step: int) -> CompressedImage:
     return CompressedImage(timestamp=Timestamp(seconds=step), frame_id=frame_id, data=png, format=layout.PNG_FORMAT)
+
+
+def _mask(segm: np.ndarray, frame_id: str, step: int) -> RawImage:
+    height, width = segm.shape
+    return RawImage(
+        timestamp=Timestamp(seconds=step),
+        frame_id=frame_id,
+        width=width,
+        height=height,
+        encoding=layout.MASK_ENCODING,
+        step=width,
+        data=np.ascontiguousarray(segm).tobytes(),
+    )
 
 
 def _transform(child: str, position: Iterable[float], rotation: Iterable[float], step: int, what: str) -> FrameTransform:

@@ -8,6 +8,7 @@ on the run's own episodes; `llara-data audit` (`llara_data.audit.cli`) on any of
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +39,7 @@ class AuditResult:
     episodes: list[dict[str, Any]]  # in recording order: episode_id, task, partition, seed, n_steps, success
     samples: dict[str, int] = field(default_factory=dict)  # conversations in the recording, per dataset
     datasets: list[str] | None = None  # the dataset filter asked for (None: every dataset)
+    all_there_are: bool = False  # the sample asked for more episodes than there were: it took them all
 
     @property
     def episode_ids(self) -> list[str]:
@@ -50,6 +52,7 @@ class AuditResult:
             "episodes": self.episodes,
             "samples": self.samples,
             "datasets": self.datasets,
+            "all_there_are": self.all_there_are,
         }
 
     def markdown(self) -> str:
@@ -167,10 +170,13 @@ def _rows_by_episode(table: pa.Table, ids: Sequence[str]) -> dict[str, list[dict
 
 
 def _mcap_file(warehouse: str | Path, row: dict) -> str:
-    """The episode's MCAP file: its recorded location (absolute, or relative to where the run
-    was started), else where the warehouse layout puts it (for a warehouse moved or opened
-    from another working directory)."""
-    candidates = [row["mcap_path"]] if row.get("mcap_path") else []
+    """The episode's MCAP file: its recorded location (relative to the warehouse root; older
+    warehouses stored absolute paths), else where the warehouse layout puts it."""
+    recorded = row.get("mcap_path")
+    candidates = []
+    if recorded:
+        absolute = os.path.isabs(recorded) or storage.is_remote(recorded)
+        candidates.append(recorded if absolute else storage.join(str(warehouse), recorded))
     candidates.append(mcap_path(warehouse, row["task"], row["episode_id"]))
     for path in candidates:
         if storage.is_file(path):
@@ -224,6 +230,7 @@ def audit_warehouse(
         raise ValueError(f"no episodes {where}; make some with: llara-data run --warehouse {warehouse}")
     chosen = choose_episodes(rows, episodes, seed, episode_ids, warehouse)
     ids = [e["episode_id"] for e in chosen]
+    all_there_are = len(chosen) < len(resolve_ids(rows, episode_ids, warehouse)) + episodes
 
     conversations = _read(warehouse, "conversations", attempt)
     wanted_datasets = _check_datasets(conversations, datasets, warehouse)
@@ -262,6 +269,7 @@ def audit_warehouse(
         episodes=[{k: e.get(k) for k in keys} for e in chosen],
         samples=samples,
         datasets=wanted_datasets,
+        all_there_are=all_there_are,
     )
 
 

@@ -6,6 +6,10 @@ tried in order from the configured seed, and the run keeps the first `episodes_p
 solved ones plus the failed attempts before the last of them (so `episodes` records every
 attempt). Work is planned in waves of shards, each wave asking for what is still missing,
 so the same rows come out whatever the number of workers.
+
+An episode already recorded is reused only if the key in its MCAP (`stages.units.
+episode_recorded`: the simulator, task and recorder code, seed, partition and library
+versions) is the key this code would write; otherwise it is simulated again and replaced.
 """
 
 from __future__ import annotations
@@ -16,9 +20,11 @@ from pathlib import Path
 from llara_data import storage
 from llara_data.config import RunConfig, Shard, shards_of
 from llara_data.ids import episode_id
-from llara_data.record.mcap_reader import read_episode_meta
+from llara_data.record.mcap_reader import McapEpisodeError, read_episode_meta
 from llara_data.record.mcap_writer import write_episode
 from llara_data.sim.rollout import simulate_episode
+from llara_data.stages.units import episode_code, episode_recorded
+from llara_data.tasks import TASKS
 from llara_data.warehouse.layout import mcap_path
 
 MAX_ATTEMPTS_FACTOR = 4  # give up on a task after this many seeds per episode asked for
@@ -40,19 +46,33 @@ class Attempt:
 
 
 def collect_shard(shard: Shard, warehouse: str | Path) -> list[Attempt]:
-    """Simulate and record the shard's seeds; a seed already recorded (same task, partition
-    and seed, hence the same episode id) is read back instead of simulated again."""
+    """Simulate and record the shard's seeds; a seed already recorded with this code and
+    these libraries (the key in its MCAP) is read back instead of simulated again."""
     attempts = []
+    code = episode_code(TASKS[shard.task].__module__)
     for seed in shard.seeds:
         path = mcap_path(warehouse, shard.task, episode_id("sim", shard.task, shard.partition, seed))
-        if storage.is_file(path):
-            success, simulated = bool(read_episode_meta(path)["success"]), False
+        recorded = episode_recorded(code, shard.task, shard.partition, seed)
+        meta = _recorded_meta(path)
+        if meta is not None and meta["recorded"].get("key") == recorded["key"]:
+            success, simulated = bool(meta["success"]), False
         else:
             episode = simulate_episode(shard.task, seed, shard.partition)
-            write_episode(episode, path)
+            write_episode(episode, path, recorded, durable=False)  # the run's commit syncs it
             success, simulated = episode.success, True
         attempts.append(Attempt(shard.task, seed, path, success, simulated))
     return attempts
+
+
+def _recorded_meta(path: str) -> dict | None:
+    """The episode fields of an MCAP already at `path`, or None when there is none or it
+    cannot be read (it is then simulated again and replaced)."""
+    if not storage.is_file(path):
+        return None
+    try:
+        return read_episode_meta(path)
+    except McapEpisodeError:
+        return None
 
 
 @dataclass

@@ -14,7 +14,7 @@ from pathlib import Path
 from llara_data.datasets.inputs import ShardReader
 from llara_data.datasets.registry import GENERATORS, part_name
 from llara_data.datasets.samples import Context
-from llara_data.stages.units import Work, content_key
+from llara_data.stages.units import Work, content_key, dataset_code
 from llara_data.text.templates import Templates
 from llara_data.warehouse.manifest import load_units
 from llara_data.warehouse.parquet import write_rows
@@ -57,6 +57,12 @@ def generate_dataset(
     return generate_datasets([dataset], warehouse, parts, seed, run_id, templates_dir, attempt)[dataset]
 
 
+def generator_module(dataset: str) -> str:
+    """The module that defines a dataset's generator (`rt2:d` -> llara_data.datasets.rt2)."""
+    generator = GENERATORS[dataset]
+    return getattr(generator, "func", generator).__module__
+
+
 def _pools_digest(templates: Templates, names: Sequence[str]) -> str:
     return content_key("pools", "", *((n, templates.pool(n).templates) for n in sorted(names)))
 
@@ -69,11 +75,11 @@ def generate_unit(
     run_id: str,
     templates_dir: str | None,
     attempt: str,
-    code_version: str,
 ) -> tuple[int, Work]:
-    """`generate_dataset` shard by shard, skipping each shard whose annotation, seed, code
-    and template pools (the ones the dataset used last time) are unchanged; returns the
-    samples it holds and the units for the next run."""
+    """`generate_dataset` shard by shard, skipping each shard whose annotation, seed, the
+    dataset's code (`dataset_code`) and template pools (the ones the dataset used last
+    time) are unchanged; returns the samples it holds and the units for the next run."""
+    code = dataset_code(generator_module(dataset))
     templates = Templates(Path(templates_dir) if templates_dir else None)
     ctx = Context(seed, run_id, templates)
     reader = ShardReader(warehouse, attempt)
@@ -83,7 +89,7 @@ def generate_unit(
         name = f"generate/{dataset}/{part}"
         before = previous.get(name)
         if before is not None:
-            key = content_key("generate", code_version, dataset, seed, upstream, _pools_digest(templates, before["pools"]))
+            key = content_key("generate", code, dataset, seed, upstream, _pools_digest(templates, before["pools"]))
             if before["key"] == key:
                 samples += before["samples"]
                 work.skipped += 1
@@ -94,8 +100,8 @@ def generate_unit(
         if rows:
             write_rows(warehouse, "conversations", rows, part_name(dataset, part), attempt)
         pools = templates.loaded()  # this dataset's pools: the Templates object is its own
-        key = content_key("generate", code_version, dataset, seed, upstream, _pools_digest(templates, pools))
-        work.units[name] = {"key": key, "pools": pools, "samples": len(rows)}
+        key = content_key("generate", code, dataset, seed, upstream, _pools_digest(templates, pools))
+        work.units[name] = {"key": key, "code": code, "pools": pools, "samples": len(rows)}
         work.done += 1
         samples += len(rows)
     return samples, work

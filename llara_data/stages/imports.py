@@ -1,5 +1,6 @@
-"""Import: VIMA-Data episodes or COCO-boxed images into MCAP files, in units of work that
-then go through the same annotate and generate stages as simulated shards."""
+"""Import: VIMA-Data episodes, COCO-boxed images or MCAP files of our layout into the
+warehouse's MCAP files, in units of work that then go through the same annotate and
+generate stages as simulated shards."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from pathlib import Path
 from llara_data.config import IMPORT_SHARD_SIZE, RunConfig
 from llara_data.ids import stable_id
 from llara_data.importers import ImportSummary, VimaSource, find_vima_episodes, import_coco, import_vima_sources
+from llara_data.importers.mcap import find_mcap_files, import_mcap_files
 from llara_data.importers.results import reject_row
+from llara_data.warehouse.parquet import write_rows
 
 
 @dataclass(frozen=True)
@@ -19,6 +22,7 @@ class ImportUnit:
     key: str
     vima: tuple[VimaSource, ...] = ()
     coco: tuple[str, str] | None = None  # (annotations file, images folder)
+    mcap: tuple[str, ...] = ()  # MCAP files with our topics
 
 
 def plan_imports(config: RunConfig) -> tuple[list[ImportUnit], list[dict[str, str]]]:
@@ -26,6 +30,11 @@ def plan_imports(config: RunConfig) -> tuple[list[ImportUnit], list[dict[str, st
     if config.source == "coco":
         annotations, images = config.inputs[0], str(config.images)
         return [ImportUnit(f"coco-{stable_id(annotations, images, length=12)}", coco=(annotations, images))], []
+    if config.source == "mcap":
+        files, rejected = find_mcap_files(config.inputs)
+        chunks = [tuple(files[i : i + IMPORT_SHARD_SIZE]) for i in range(0, len(files), IMPORT_SHARD_SIZE)]
+        units = [ImportUnit(f"mcap-{stable_id(*chunk, length=12)}", mcap=chunk) for chunk in chunks]
+        return units, [reject_row(r.source_path, r.reason, config.run_id) for r in rejected]
     sources, rejected = find_vima_episodes(config.inputs)
     sources = sorted(sources, key=lambda s: s.source_path)
     units = []
@@ -39,4 +48,14 @@ def import_unit(unit: ImportUnit, warehouse: str | Path, run_id: str) -> ImportS
     """Write the unit's episodes to MCAP; bad inputs come back as `rejects` rows."""
     if unit.coco is not None:
         return import_coco(unit.coco[0], unit.coco[1], warehouse, run_id)
+    if unit.mcap:
+        return import_mcap_files(unit.mcap, warehouse, run_id, unit.key)
     return import_vima_sources(unit.vima, warehouse, run_id)
+
+
+def write_import_rejects(warehouse: str | Path, config: RunConfig, rejects: list[dict[str, str]], attempt: str) -> list[str]:
+    """Write an import's rejects (each row names its run) under a part named for what was
+    imported: other imports' rejects stay current beside them, and importing the same
+    inputs again replaces its own (whatever the datasets, seed or code version)."""
+    key = stable_id(config.source, config.images or "", *config.inputs, length=16)
+    return write_rows(warehouse, "rejects", rejects, f"import-{key}", attempt)

@@ -6,21 +6,23 @@ from __future__ import annotations
 from pathlib import Path
 
 from llara_data.datasets.mixtures import write_mixtures
-from llara_data.stages.units import Unit, Work, content_key
+from llara_data.stages.units import Unit, Work, content_key, mix_code
 from llara_data.warehouse.manifest import load_units
 
 NAME = "mix"
 
 
 def mix_unit(
-    warehouse: str | Path, seed: int, run_id: str, attempt: str, code_version: str, generated: dict[str, Unit]
+    warehouse: str | Path, seed: int, run_id: str, attempt: str, generated: dict[str, Unit]
 ) -> tuple[dict[str, int], Work]:
-    """Rows per mixture; skipped when the dataset units it is built on are unchanged."""
+    """Rows per mixture; skipped when the mixing code and the dataset units it is built on
+    are unchanged."""
     previous = load_units(warehouse)
     after = {k: u for k, u in previous.items() if k.startswith("generate/")} | generated
-    key = content_key(NAME, code_version, seed, *sorted((k, u["key"]) for k, u in after.items()))
+    code = mix_code()
+    key = content_key(NAME, code, seed, *sorted((k, u["key"]) for k, u in after.items()))
     before = previous.get(NAME)
     if before is not None and before["key"] == key:
         return before["counts"], Work(skipped=1, units={NAME: before})
     counts = write_mixtures(warehouse, seed, run_id, attempt)
-    return counts, Work(done=1, units={NAME: {"key": key, "counts": counts}})
+    return counts, Work(done=1, units={NAME: {"key": key, "code": code, "counts": counts}})

@@ -13,10 +13,13 @@ Everything is laid out in the bounds' own frame: a points into the bounds from t
 side (the shape's -x side, so at yaw 0 the opening faces the far edge of the table), b
 across. The swept blocks start in a region in front of the opening; the task module says
 where the line lies and what the zone is (`line_box`, `zone`) and what breaks the
-constraint (`breaks`). The bounds are turned by one of the task's `yaws` (multiples of a
-right angle) and placed at random where the whole layout fits the table; VIMA's layout
-(bounds at the far edge, open towards the camera) is yaw pi. Distractors stand anywhere
-else on the table, clear of everything the sweep uses.
+constraint (`breaks`). As in VIMA-Bench, the bounds and the line never turn: VIMA sets
+both at a fixed yaw of -pi/2 of its own assets, so in the front view the bounds open
+towards the camera and the line runs across the image, left to right (about 84 x 7 px).
+In our bounds frame, whose open side is the shape's -x side, that is YAW = pi. Only the
+position is drawn, at random where the whole layout fits the table, and the swept
+objects as VIMA draws them. Distractors stand anywhere else on the table, clear of
+everything the sweep uses.
 
 The oracle pushes one block at a time along the bounds' axes: straight into the zone, or
 first sideways into a lane whose straight path keeps clear of the line, then straight in.
@@ -80,6 +83,7 @@ PLAN_STEP = 0.005  # resolution of target and lane searches
 PATH_STEP = 0.005  # resolution of the swept-footprint check
 WORK_MARGIN = 0.02  # distractors keep this far from everything the sweep uses
 MAX_LAYOUTS = 500
+YAW = math.pi  # the bounds' (and the line's) heading: open towards the front camera
 
 
 @dataclass(frozen=True)
@@ -231,7 +235,6 @@ class SweepTask(Task):
     block_region: ClassVar[Box]  # where swept blocks start, bounds frame
     block_lanes: ClassVar[bool] = False  # swept blocks start in lanes of their own (b apart)
     broken_reason: ClassVar[str]  # what `failure` says once the constraint broke
-    yaws: ClassVar[tuple[float, ...]] = (0.0, math.pi / 2, math.pi, -math.pi / 2)  # the bounds' headings
 
     @abstractmethod
     def line_box(self, rng: np.random.Generator) -> Box:
@@ -290,13 +293,12 @@ class SweepTask(Task):
     def _layout(self, rng: np.random.Generator, n: int, count: int) -> Layout | None:
         """One draw of the layout of n swept blocks (and n distractors), or None when it
         does not fit the table or the planner cannot sweep `count` blocks in from it."""
-        yaw = choose(rng, self.yaws)
         line = self.line_box(rng)
         zone = self.zone(line)
         region = self.block_region
         reach = region.grown(BEHIND + DRIFT)  # where blades may be set down
         extent = np.vstack([reach.corners(), OUTLINE.corners(), line.corners()])
-        frame = _fit(rng, yaw, extent)
+        frame = _fit(rng, YAW, extent)
         if frame is None:
             return None
         blocks = self._blocks(rng, n, region)

@@ -12,7 +12,6 @@ sideways into the lane if need be and then straight in (`_sweep` has the planner
 
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
@@ -33,7 +32,6 @@ class SweepWithoutTouching(SweepTask):
     levels: ClassVar[tuple[str, ...]] = NOVEL_TASK_LEVELS
     block_region: ClassVar[Box] = Box((-0.285, -0.18), (-0.229, 0.18))
     broken_reason: ClassVar[str] = "a swept block touched the line"
-    yaws: ClassVar[tuple[float, ...]] = (0.0, math.pi)  # facing a table end, the line would stick out
 
     def line_box(self, rng: np.random.Generator) -> Box:
         side = 1.0 if rng.random() < 0.5 else -1.0

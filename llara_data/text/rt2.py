@@ -1,11 +1,17 @@
-"""RT-2-style action tokens: five values per step, each in 256 bins, as ids 31000..31255.
+"""RT-2-style action tokens as LLaRA writes them: five values per step, ids 31000..31255.
 
-The five values are pick x, pick y, place x, place y and the rotation. Positions come
-either from the table frame (x in [0.25, 0.75] m, y in [-0.5, 0.5] m: the `rt2` dataset)
-or from the normalised front-image coordinates (`rt2_image`). The rotation is wrapped to
-[-180, 180) degrees first (a yaw-only turn of 270 is one of -90) and mapped by
-(deg + 180) / 360, so it always fits the [0, 1) range the bins cover. Decoding returns
-bin centres, the best guess for every value that falls in a bin.
+The five values are pick x, pick y, place x, place y and the rotation, each in [0, 1].
+Positions come either from the table frame (x in [0.25, 0.75] m, y in [-0.5, 0.5] m: the
+`rt2` dataset) or from the normalised front-image coordinates (`rt2_image`). A value `v`
+is written as id 31000 + round(v * 255) with numpy's rounding (half to even, so 127.5 is
+128 and 8.5 is 8) and read back as (id - 31000) / 255: the ids stand for the 256 values
+0, 1/255, ..., 1, not for bins, so a checkpoint trained on LLaRA's RT-2 data reads right.
+
+The rotation is the counter-clockwise yaw change in integer degrees, the negative of the
+clockwise `<r>[deg]</r>` the text answers write, mapped by (deg + 180) / 360. LLaRA asserts
+that the turn lies in [-180, 180); here a turn outside is wrapped into it instead (a
+clockwise 270 is a counter-clockwise 90), since yaw-only turns that differ by 360 degrees
+are the same action.
 """
 
 from __future__ import annotations
@@ -13,28 +19,43 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
+import numpy as np
+
 from llara_data.text.coordinates import TABLE_X, TABLE_Y
 
-N_BINS = 256
+N_TOKENS = 256
 FIRST_TOKEN = 31000
+LAST_INDEX = N_TOKENS - 1  # 255: v * 255 is rounded to an index 0..255
 VALUES_PER_STEP = 5
 
 Pair = tuple[float, float]
 
 
 def quantise(unit: float) -> int:
-    """The bin (0..255) of a value in [0, 1]; values outside are clipped to the end bins."""
-    return min(max(int(unit * N_BINS), 0), N_BINS - 1)
+    """The index (0..255) of a value in [0, 1], round(v * 255) half to even; values
+    outside [0, 1] are clipped to the end indices."""
+    return int(np.clip(np.round(unit * LAST_INDEX), 0, LAST_INDEX))
 
 
-def bin_centre(index: int) -> float:
-    """The value a bin stands for."""
-    return (index + 0.5) / N_BINS
+def unquantise(index: int) -> float:
+    """The value an index stands for: index / 255."""
+    return index / LAST_INDEX
 
 
-def rotation_unit(degrees: float) -> float:
-    """A clockwise rotation as a value in [0, 1)."""
-    return ((degrees + 180.0) % 360.0) / 360.0
+def counter_clockwise(clockwise_deg: float) -> int:
+    """The counter-clockwise integer turn in [-180, 180) of a clockwise `<r>` value."""
+    return (-int(round(clockwise_deg)) + 180) % 360 - 180
+
+
+def rotation_unit(clockwise_deg: float) -> float:
+    """A clockwise rotation (the `<r>` value) as LLaRA's value in [0, 1): the
+    counter-clockwise turn `deg`, wrapped into [-180, 180), as (deg + 180) / 360."""
+    return (counter_clockwise(clockwise_deg) + 180) / 360
+
+
+def unit_rotation(unit: float) -> float:
+    """Inverse of `rotation_unit`: the clockwise degrees (the `<r>` convention)."""
+    return -(unit * 360.0 - 180.0)
 
 
 def table_unit(x: float, y: float) -> Pair:
@@ -48,7 +69,8 @@ def unit_table(u: float, v: float) -> Pair:
 
 
 def encode(pick: Pair, place: Pair, rotation_deg: float) -> list[int]:
-    """Token ids of one step from values already in [0, 1] (pick, place) and degrees."""
+    """Token ids of one step from values already in [0, 1] (pick, place) and the
+    clockwise rotation in degrees (the `<r>` value)."""
     units = (*pick, *place, rotation_unit(rotation_deg))
     return [FIRST_TOKEN + quantise(u) for u in units]
 
@@ -64,20 +86,20 @@ def encode_image(pick_xy: Sequence[float], place_xy: Sequence[float], rotation_d
 
 
 def decode(tokens: Sequence[int]) -> tuple[Pair, Pair, float]:
-    """(pick, place, rotation degrees) at bin centres, positions as values in [0, 1]."""
+    """(pick, place, clockwise rotation degrees), positions as values in [0, 1]."""
     if len(tokens) != VALUES_PER_STEP:
         raise ValueError(f"an RT-2 step has {VALUES_PER_STEP} tokens, got {len(tokens)}")
     units = []
     for token in tokens:
         index = token - FIRST_TOKEN
-        if not 0 <= index < N_BINS:
-            raise ValueError(f"token {token} is outside {FIRST_TOKEN}..{FIRST_TOKEN + N_BINS - 1}")
-        units.append(bin_centre(index))
-    return (units[0], units[1]), (units[2], units[3]), units[4] * 360.0 - 180.0
+        if not 0 <= index < N_TOKENS:
+            raise ValueError(f"token {token} is outside {FIRST_TOKEN}..{FIRST_TOKEN + N_TOKENS - 1}")
+        units.append(unquantise(index))
+    return (units[0], units[1]), (units[2], units[3]), unit_rotation(units[4])
 
 
 def decode_table(tokens: Sequence[int]) -> tuple[Pair, Pair, float]:
-    """(pick, place, rotation degrees) with positions in the table frame (metres)."""
+    """(pick, place, clockwise rotation degrees) with positions in the table frame (metres)."""
     pick, place, rotation = decode(tokens)
     return unit_table(*pick), unit_table(*place), rotation
 

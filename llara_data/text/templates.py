@@ -1,4 +1,5 @@
-"""Query template pools: JSON files under `schemas/templates/`, replaceable by the user.
+"""Query template pools: JSON files under `llara_data/schemas/templates/` (package data, so a
+plain install has them), replaceable by the user.
 
 A pool file holds `{"dataset": ..., "placeholders": [...], "templates": [...]}`; templates
 use `str.format` fields. The choice of template is a pure function of the run seed and the
@@ -10,9 +11,10 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
-DEFAULT_DIR = Path(__file__).resolve().parents[2] / "schemas" / "templates"
+DEFAULT_DIR = Path(str(resources.files("llara_data").joinpath("schemas", "templates")))
 
 
 class TemplateError(ValueError):

@@ -17,22 +17,50 @@ from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import os
 import socket
+import time
+import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 from llara_data import storage
+from llara_data.processes import is_running
 from llara_data.warehouse.tables import SCHEMAS
 
 MANIFEST = "_manifest.json"
 LOCK = ".writer.lock"
 
 
+FORMAT_VERSION = 1  # the warehouse layout this code writes (README.md: "Format version")
+
+
 class WarehouseBusy(RuntimeError):
     """Another run holds the warehouse's writer lock."""
+
+
+class WarehouseFormatError(RuntimeError):
+    """The warehouse's layout is newer than this llara-data writes: it must not write there
+    (what it wrote could break the newer layout), though it reads what it can."""
+
+
+def format_version(warehouse: str | Path) -> int:
+    """The layout version the manifest records; 1 for a manifest older than the field, or none."""
+    data = _read_manifest(warehouse)
+    return 1 if data is None else int(data.get("format_version", 1))
+
+
+def check_format(warehouse: str | Path) -> None:
+    """Raise WarehouseFormatError, in one line, if the warehouse's layout is newer than ours."""
+    found = format_version(warehouse)
+    if found > FORMAT_VERSION:
+        raise WarehouseFormatError(
+            f"warehouse {storage.location(warehouse)} has layout format {found}, newer than the {FORMAT_VERSION} "
+            "this llara-data writes; upgrade llara-data to write to it (reading still works)"
+        )
 
 
 def new_attempt() -> str:
@@ -113,6 +141,7 @@ def commit(
     work `units` it recorded; delete the files that are no longer current, including other
     attempts' leftovers. Returns the new table manifest."""
     root = storage.location(warehouse)
+    check_format(root)
     chosen = tables or tuple(SCHEMAS)
     manifest = {
         name: [storage.relative(p, root) for p in files_as_of(root, name, attempt if name in chosen else None)]
@@ -120,7 +149,7 @@ def commit(
     }
     known_units = {**load_units(root), **(units or {})}
     storage.sync(root)  # every file the manifest is about to name is on disk before it names them
-    document = {"attempt": attempt, "tables": manifest, "units": known_units}
+    document = {"format_version": FORMAT_VERSION, "attempt": attempt, "tables": manifest, "units": known_units}
     storage.write_bytes(storage.join(root, MANIFEST), json.dumps(document, indent=1, sort_keys=True).encode())
     for name in SCHEMAS:
         keep = {storage.join(root, f) for f in manifest[name]}
@@ -131,35 +160,147 @@ def commit(
     return manifest
 
 
+_held: dict[str, int] = {}  # warehouses whose lock this process holds, with their nesting depth
+LOCK_POLL_SECONDS = 0.5
+
+
 @contextmanager
-def writer_lock(warehouse: str | Path) -> Iterator[None]:
+def writer_lock(warehouse: str | Path, wait: bool = False) -> Iterator[None]:
     """Hold the warehouse's single-writer lock for the duration of a run.
 
+    Re-entrant within a process: the CLI takes the lock before Prefect starts (so a busy
+    warehouse is refused in one line, before any server or flow), and the flow it then runs
+    takes it again without blocking itself. With `wait`, wait for the holder to finish
+    instead of raising WarehouseBusy.
+
     Locally an flock, which the system releases when its holder dies. An object store has
-    no such lock: there the lock is an object naming its holder, made when absent and
-    removed at the end; a run killed outright leaves it, and the error says to delete it.
+    no such lock: there the lock is an object naming its holder (host, pid, start time),
+    created only if absent in one conditional request (`storage.create_exclusive`), so of
+    two writers started at once exactly one proceeds; it is removed at the end. A run
+    killed outright leaves it: the error names the holder and its age, and `break_lock`
+    (`--break-lock`) removes it.
     """
     root = storage.location(warehouse)
-    lock = storage.join(root, LOCK)
-    if storage.is_remote(root):
-        if storage.exists(lock):
-            holder = storage.read_text(lock).strip()
-            raise WarehouseBusy(f"warehouse {root} is in use by {holder} (delete {lock} if that run is gone)")
-        storage.write_bytes(
-            lock, f"{socket.gethostname()} pid {os.getpid()} since {datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ}".encode()
-        )
+    if root in _held:
+        _held[root] += 1
         try:
             yield
         finally:
-            storage.remove(lock)
+            _held[root] -= 1
+        return
+    with _acquire(root, wait):
+        check_format(root)  # under the lock: no newer writer can change it meanwhile
+        _held[root] = 1
+        try:
+            yield
+        finally:
+            del _held[root]
+
+
+def held_remote_locks() -> list[str]:
+    """The lock objects this process holds on object stores: what a hard exit must delete."""
+    return [storage.join(root, LOCK) for root in _held if storage.is_remote(root)]
+
+
+@contextmanager
+def _acquire(root: str, wait: bool) -> Iterator[None]:
+    lock = storage.join(root, LOCK)
+    if storage.is_remote(root):
+        if not storage.exclusive_create_is_atomic(lock):
+            _log.warning(
+                "warehouse lock at %s is check-then-write: this filesystem has no atomic create, "
+                "so two writers started at the same moment may both proceed",
+                lock,
+            )
+        mine = _lock_document()
+        while not storage.create_exclusive(lock, json.dumps(mine).encode()):
+            if not wait:
+                raise WarehouseBusy(f"warehouse {root} is in use by {_describe_holder(lock)}; {_BREAK_HINT} (or delete {lock})")
+            time.sleep(LOCK_POLL_SECONDS)
+        try:
+            yield
+        finally:
+            if _read_lock(lock).get("token") == mine["token"]:  # not ours once broken and retaken
+                storage.remove(lock)
         return
     os.makedirs(root, exist_ok=True)
     with open(lock, "w") as handle:
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
-            raise WarehouseBusy(f"warehouse {root} is in use by another run") from None
+            raise WarehouseBusy(
+                f"warehouse {root} is in use by another run (wait for it with --wait)"
+            ) from None
         try:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+_log = logging.getLogger(__name__)
+_BREAK_HINT = "if that run is gone, run again with --break-lock"
+
+
+def _lock_document() -> dict[str, object]:
+    """What a remote lock says about its holder; the token tells this holder's lock from a later one."""
+    return {
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "since": f"{datetime.now(UTC):%Y-%m-%dT%H:%M:%SZ}",
+        "token": uuid.uuid4().hex,
+    }
+
+
+def _read_lock(lock: str) -> dict[str, object]:
+    """The lock's document; {} when there is none, {"text": ...} for a lock that is not ours to parse."""
+    try:
+        text = storage.read_text(lock)
+    except FileNotFoundError:
+        return {}
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError:
+        return {"text": text.strip()}
+    return data if isinstance(data, dict) else {"text": text.strip()}
+
+
+def _describe_holder(lock: str) -> str:
+    """e.g. "pid 4242 on host1 since 2026-12-17T10:02:11Z (3 min ago; that process has exited)"."""
+    holder = _read_lock(lock)
+    if "pid" not in holder:
+        return holder.get("text") or "another run"
+    since = str(holder.get("since", "?"))
+    try:
+        age = f"{_age(datetime.now(UTC) - datetime.fromisoformat(since.replace('Z', '+00:00')))} ago"
+    except ValueError:
+        age = "age unknown"
+    if holder.get("host") == socket.gethostname() and not is_running(int(holder["pid"])):
+        age += "; that process has exited"
+    return f"pid {holder['pid']} on {holder.get('host', '?')} since {since} ({age})"
+
+
+def _age(delta: timedelta) -> str:
+    seconds = max(0, int(delta.total_seconds()))
+    if seconds < 120:
+        return f"{seconds} s"
+    if seconds < 7200:
+        return f"{seconds // 60} min"
+    return f"{seconds // 3600} h" if seconds < 172800 else f"{seconds // 86400} days"
+
+
+def break_lock(warehouse: str | Path) -> str | None:
+    """Remove a lock that a run killed outright left on an object store; says whose it was
+    (None when there was none, or for a local warehouse, whose lock dies with its holder).
+    Refuses (WarehouseBusy) a lock whose holder is a process still running on this host."""
+    root = storage.location(warehouse)
+    if not storage.is_remote(root):
+        return None
+    lock = storage.join(root, LOCK)
+    holder = _read_lock(lock)
+    if not holder:
+        return None
+    if holder.get("host") == socket.gethostname() and "pid" in holder and is_running(int(holder["pid"])):
+        raise WarehouseBusy(f"warehouse {root} is in use by {_describe_holder(lock)}, which is still running; not breaking it")
+    description = _describe_holder(lock)
+    storage.remove(lock)
+    return description

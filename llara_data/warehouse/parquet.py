@@ -23,9 +23,9 @@ ROW_GROUP_ROWS = {"frames": 512}  # image rows are large; text rows are small
 DEFAULT_ROW_GROUP_ROWS = 64 * 1024
 
 
-def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int) -> str:
-    """Write one Parquet file at `loc`, atomically."""
-    with storage.open_atomic(loc) as handle:
+def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int, durable: bool = True) -> str:
+    """Write one Parquet file at `loc`, atomically (`durable=False`: without an fsync)."""
+    with storage.open_atomic(loc, durable) as handle:
         pq.write_table(table, handle, row_group_size=row_group_rows, compression="zstd")
     return loc
 
@@ -56,7 +56,9 @@ def write_rows(
         directories = [f"{column}={value}" for column, value in zip(keys, key, strict=True)]
         filename = f"part-{part}.{attempt}.parquet" if attempt else f"part-{part}.parquet"
         rows_per_group = ROW_GROUP_ROWS.get(name, DEFAULT_ROW_GROUP_ROWS)
-        written.append(atomic_write_table(group, storage.join(root, name, *directories, filename), rows_per_group))
+        loc = storage.join(root, name, *directories, filename)
+        # an attempt's files need no fsync each: its commit syncs the disk once before naming them
+        written.append(atomic_write_table(group, loc, rows_per_group, durable=attempt is None))
     return written
 
 

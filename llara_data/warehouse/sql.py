@@ -1,86 +1,212 @@
-"""Read-only SQL over the warehouse, as `llara-data sql` offers it."""
+"""Read-only SQL over the warehouse, as `llara-data sql` offers it.
+
+The boundary is DuckDB's own, not a keyword filter: the views are made in an in-memory
+database from the manifest, resolved against the warehouse location given (so a copied
+warehouse answers at once, whatever absolute paths its `llara.duckdb` holds); then file
+access is cut to the warehouse's own files (`allowed_directories`, with
+`enable_external_access` off) and the configuration locked, so no statement can write a
+file outside it, read one, attach a database or load an extension. Inside the warehouse
+only statements DuckDB parses as SELECT run (EXPLAIN, PRAGMA, COPY, CALL, ... are refused
+before any connection), so nothing can write there either.
+
+Results stream: rows are fetched in batches and written as they come, in every format.
+"""
 
 from __future__ import annotations
 
 import csv
 import io
 import json
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import duckdb
 
 from llara_data import storage
+from llara_data.warehouse.manifest import MANIFEST
 from llara_data.warehouse.views import DATABASE_NAME, create_views
 
-READ_STATEMENTS = {"SELECT", "EXPLAIN", "PRAGMA"}
+READ_STATEMENTS = {"SELECT"}
 FORMATS = ("table", "csv", "json")
+BATCH_ROWS = 10_000
+TABLE_WINDOW = 1_000  # rows the table format holds to size its columns; later rows keep those widths
+
+Row = tuple[Any, ...]
 
 
 class SqlError(ValueError):
     """A query the warehouse refuses or cannot answer; its message is for the user."""
 
 
-def _statement_kinds(query: str) -> list[str]:
+def _one_line(text: str) -> str:
+    return text.strip().splitlines()[0] if text.strip() else "empty error"
+
+
+def _reading_statements(sql: str) -> list[duckdb.Statement]:
+    """The parsed statements, all of them SELECTs, else SqlError before anything runs."""
     try:
-        statements = duckdb.extract_statements(query)
+        statements = duckdb.extract_statements(sql)
     except duckdb.Error as exc:
-        raise SqlError(f"cannot parse SQL: {exc}".splitlines()[0]) from None
+        raise SqlError(f"cannot parse SQL: {_one_line(str(exc))}") from None
     if not statements:
         raise SqlError("no SQL statement given")
-    return [s.type.name for s in statements]
+    for statement in statements:
+        kind = statement.type.name
+        if kind not in READ_STATEMENTS:
+            raise SqlError(f"the warehouse is read-only here: {kind} statements are refused (only SELECT runs)")
+    return statements
 
 
 def connect(warehouse: str | Path) -> duckdb.DuckDBPyConnection:
-    """A connection to the warehouse's views, quiet (no progress bar): the database file,
-    read-only, for a local warehouse; for a remote one, the same views made in memory over
-    its URLs, read through its fsspec filesystem (so no DuckDB extension is needed)."""
+    """An in-memory connection holding a view per table over the warehouse's current files,
+    able to read those files and nothing else, with its configuration locked."""
     try:
         root = storage.location(warehouse)
-        database = storage.join(root, DATABASE_NAME)
-        found = storage.is_file(database)
+        found = storage.is_file(storage.join(root, MANIFEST)) or storage.is_file(storage.join(root, DATABASE_NAME))
     except (OSError, ValueError) as exc:
-        raise SqlError(f"cannot read warehouse {warehouse}: {exc}".splitlines()[0]) from None
+        raise SqlError(f"cannot read warehouse {warehouse}: {_one_line(str(exc))}") from None
     if not found:
-        raise SqlError(f"no warehouse at {root} (no {DATABASE_NAME}); run `llara-data run` first")
-    if not storage.is_remote(root):
-        con = duckdb.connect(database, read_only=True)
-    else:
-        con = duckdb.connect()
+        raise SqlError(f"no warehouse at {root} (no {MANIFEST}); run `llara-data run` first")
+    con = duckdb.connect(config={"autoinstall_known_extensions": False, "autoload_known_extensions": False})
+    try:
         create_views(root, con)
-    con.execute("SET enable_progress_bar = false")
+        con.execute("SET allowed_directories = [?]", [root.rstrip("/") + "/"])
+        con.execute("SET enable_external_access = false")
+        con.execute("SET enable_progress_bar = false")
+        con.execute("SET lock_configuration = true")
+    except duckdb.Error as exc:
+        con.close()
+        raise SqlError(f"cannot read warehouse {root}: {_one_line(str(exc))}") from None
     return con
 
 
-def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[tuple[Any, ...]]]:
-    """Run a reading statement; anything that would write is refused before it runs."""
-    for kind in _statement_kinds(sql):
-        if kind not in READ_STATEMENTS:
-            raise SqlError(f"the warehouse is read-only here: {kind} statements are refused")
+@contextmanager
+def stream(warehouse: str | Path, sql: str, batch_rows: int = BATCH_ROWS) -> Iterator[tuple[list[str], Iterator[list[Row]]]]:
+    """(columns, batches of rows) of a reading statement (the last, if several), fetched a
+    batch at a time so a result of any size runs in flat memory; errors are SqlError."""
+    statements = _reading_statements(sql)
     con = connect(warehouse)
     try:
-        result = con.execute(sql)
+        try:
+            for statement in statements[:-1]:
+                con.execute(statement)
+            result = con.execute(statements[-1])
+        except duckdb.Error as exc:
+            raise SqlError(_one_line(str(exc))) from None
         columns = [d[0] for d in result.description or []]
-        return columns, result.fetchall()
-    except duckdb.Error as exc:
-        raise SqlError(str(exc).splitlines()[0]) from None
+
+        def batches() -> Iterator[list[Row]]:
+            try:
+                while rows := result.fetchmany(batch_rows):
+                    yield rows
+            except duckdb.Error as exc:
+                raise SqlError(_one_line(str(exc))) from None
+
+        yield columns, batches()
     finally:
         con.close()
 
 
-def render(columns: list[str], rows: list[tuple[Any, ...]], fmt: str) -> str:
-    """Query output as an aligned table, CSV or JSON (a list of objects)."""
-    if fmt == "json":
-        return json.dumps([dict(zip(columns, r, strict=True)) for r in rows], default=str, indent=1)
-    if fmt == "csv":
-        buffer = io.StringIO()
-        writer = csv.writer(buffer, lineterminator="\n")
-        writer.writerow(columns)
-        writer.writerows(rows)
-        return buffer.getvalue().rstrip("\n")
-    cells = [[str(c) for c in columns]] + [["NULL" if v is None else str(v) for v in r] for r in rows]
+def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[Row]]:
+    """Run a reading statement and hold its (small) result; anything else is refused."""
+    with stream(warehouse, sql) as (columns, batches):
+        return columns, [row for batch in batches for row in batch]
+
+
+def statement_text(statement: str | None, file: Path | None, stdin: TextIO | None = None) -> str:
+    """The query from the command line: the statement, `-` for stdin, or a file's text (a
+    long query cannot pass as one argument)."""
+    if (statement is None) == (file is None):
+        raise SqlError("give one query: a statement, - to read it from stdin, or --file FILE")
+    if file is not None:
+        try:
+            return file.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise SqlError(f"cannot read {file}: {getattr(exc, 'strerror', None) or exc}") from None
+    return (stdin or sys.stdin).read() if statement == "-" else str(statement)
+
+
+def _cell(value: Any) -> str:
+    return "NULL" if value is None else str(value)
+
+
+def _write_table(columns: list[str], batches: Iterator[list[Row]], out: TextIO) -> int:
+    """Aligned to the widest cell of the header and the first TABLE_WINDOW rows (the window
+    is held, the rest printed as it comes, so memory stays bounded)."""
+    window: list[list[str]] = []
+    for batch in batches:
+        window += [[_cell(v) for v in row] for row in batch]
+        if len(window) >= TABLE_WINDOW:
+            break
+    cells = [[str(c) for c in columns], *window]
     widths = [max(len(row[i]) for row in cells) for i in range(len(columns))]
-    lines = ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip() for row in cells]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    lines.append(f"({len(rows)} row{'s' if len(rows) != 1 else ''})")
-    return "\n".join(lines)
+
+    def lines(rows: list[list[str]]) -> str:
+        return "".join("  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)).rstrip() + "\n" for row in rows)
+
+    out.write(lines(cells[:1]) + "  ".join("-" * w for w in widths) + "\n" + lines(window))
+    count = len(window)
+    for batch in batches:
+        out.write(lines([[_cell(v) for v in row] for row in batch]))
+        count += len(batch)
+    out.write(f"({count} row{'s' if count != 1 else ''})\n")
+    return count
+
+
+_JSON_SCALAR = json.JSONEncoder(default=str).encode  # the C encoder: no indent needed for one value
+
+
+def _json_value(value: Any) -> str:
+    if isinstance(value, (list, tuple, dict)):  # nested: indented as one level deeper
+        return json.dumps(value, default=str, indent=1).replace("\n", "\n  ")
+    return _JSON_SCALAR(value)
+
+
+def _write_json(columns: list[str], batches: Iterator[list[Row]], out: TextIO) -> int:
+    """The same text as `json.dumps([dict(zip(columns, row)) ...], indent=1)`, written an
+    object at a time (a repeated column name keeps its last value, as a dict would)."""
+    last = {name: i for i, name in enumerate(columns)}
+    keys = [(f'  {json.dumps(name)}: ', last[name]) for name in dict.fromkeys(columns)]
+    count = 0
+    out.write("[")
+    for batch in batches:
+        objects = [
+            " {\n" + ",\n".join(key + _json_value(row[i]) for key, i in keys) + "\n }" if keys else " {}" for row in batch
+        ]
+        if objects:
+            out.write(("\n" if count == 0 else ",\n") + ",\n".join(objects))
+        count += len(batch)
+    out.write("\n]\n" if count else "]\n")
+    return count
+
+
+def _write_csv(columns: list[str], batches: Iterator[list[Row]], out: TextIO) -> int:
+    chunk = io.StringIO()
+    writer = csv.writer(chunk, lineterminator="\n")
+    writer.writerow(columns)
+    count = 0
+    for batch in batches:
+        writer.writerows(batch)
+        count += len(batch)
+        out.write(chunk.getvalue())
+        chunk.seek(0)
+        chunk.truncate()
+    out.write(chunk.getvalue())
+    return count
+
+
+def write_result(columns: list[str], batches: Iterator[list[Row]], fmt: str, out: TextIO) -> int:
+    """Write a result as an aligned table, CSV or JSON (a list of objects) as its batches
+    come, one write per batch (an unbuffered stdout stays fast); returns the row count."""
+    writers = {"table": _write_table, "csv": _write_csv, "json": _write_json}
+    return writers[fmt](columns, batches, out)
+
+
+def render(columns: list[str], rows: list[Row], fmt: str) -> str:
+    """A held result as text in one of FORMATS (no final newline)."""
+    buffer = io.StringIO()
+    write_result(columns, iter([rows]), fmt, buffer)
+    return buffer.getvalue().removesuffix("\n")

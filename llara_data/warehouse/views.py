@@ -4,11 +4,17 @@ Views list the files of the last commit by absolute path or URL, so the database
 from any working directory and never shows an uncommitted run; a table with no files yet
 gets an empty view of the right columns, so every documented table exists. A remote
 warehouse gets the database file too (for DuckDB clients that read its URLs themselves);
-`llara-data sql` rebuilds the same views in memory there (`sql.connect`).
+`llara-data sql` rebuilds the same views in memory from the manifest, whose paths are
+relative to the warehouse root (`sql.connect`).
+
+A warehouse can move (`cp -r`, `rsync`, a copy to a bucket): the view `warehouse_info`
+records the root the database was built for, and any llara-data command that meets the
+database somewhere else rebuilds it for where it now is (`refresh_if_moved`).
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 from pathlib import Path
 
@@ -19,6 +25,7 @@ from llara_data.warehouse.manifest import current_files
 from llara_data.warehouse.tables import PARTITIONS, SCHEMAS
 
 DATABASE_NAME = "llara.duckdb"
+INFO_VIEW = "warehouse_info"  # one row: the root the views were built for
 
 
 def _sql_string(text: str) -> str:
@@ -44,12 +51,47 @@ def view_sql(warehouse: str | Path, name: str, con: duckdb.DuckDBPyConnection) -
 
 def create_views(warehouse: str | Path, con: duckdb.DuckDBPyConnection) -> None:
     """A view per table, in `con` (DuckDB reads the files as it makes a view: a remote
-    warehouse's filesystem is registered with `con` for that)."""
+    warehouse's filesystem is registered with `con` for that), and `warehouse_info`."""
     root = storage.location(warehouse)
     if storage.is_remote(root):
         con.register_filesystem(storage.filesystem(root))
     for name in SCHEMAS:
         con.execute(view_sql(root, name, con))
+    con.execute(f"CREATE OR REPLACE VIEW {INFO_VIEW} AS SELECT {_sql_string(root)} AS root")
+
+
+def built_for(warehouse: str | Path) -> str | None:
+    """The root the warehouse's `llara.duckdb` was built for (None: no database, or one made
+    before `warehouse_info` existed, or unreadable)."""
+    root = storage.location(warehouse)
+    database = storage.join(root, DATABASE_NAME)
+    if storage.is_remote(root) or not os.path.isfile(database):
+        return None  # a remote database is only for outside clients; sql builds its own views
+    try:
+        con = duckdb.connect(database, read_only=True)
+    except duckdb.Error:
+        return None
+    try:
+        found = con.execute(f"SELECT root FROM {INFO_VIEW}").fetchone()
+    except duckdb.Error:
+        found = None
+    finally:
+        con.close()
+    return found[0] if found else None
+
+
+def refresh_if_moved(warehouse: str | Path) -> bool:
+    """Rebuild `llara.duckdb` when it was built for another location (the warehouse was
+    copied or moved); True when it did. A warehouse this user cannot write is left as it is."""
+    root = storage.location(warehouse)
+    before = built_for(root)
+    if before is None or before == root:
+        return False
+    try:
+        publish_views(root)
+    except OSError:
+        return False
+    return True
 
 
 def publish_views(warehouse: str | Path) -> str:

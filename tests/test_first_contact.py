@@ -1,0 +1,148 @@
+"""The path a newcomer walks: each stage alone over what a warehouse holds, imports whose
+inputs are unusable, and a warehouse that moves. (The first run on a new machine, from an
+installed wheel under a new HOME, is `test_packaging.py`'s.)"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import duckdb
+import pytest
+from conftest import shared_path
+from prefect.testing.utilities import prefect_test_harness
+
+from llara_data.config import RunConfig
+from llara_data.text.templates import DEFAULT_DIR
+from llara_data.warehouse.parquet import read_table
+from llara_data_flows.pipeline import run_pipeline
+
+CLI = Path(sys.executable).with_name("llara-data")
+COUNT_BY_DATASET = "SELECT dataset, count(*) AS n FROM conversations GROUP BY 1 ORDER BY 1"
+
+
+def llara(*args: str, cwd: Path, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [CLI, *args], capture_output=True, text=True, cwd=cwd, env=env or os.environ.copy(), timeout=600
+    )
+
+
+def assert_clean(result: subprocess.CompletedProcess[str]) -> None:
+    """No traceback and no Prefect log line reached the console."""
+    output = result.stdout + result.stderr
+    assert "Traceback" not in output and "ERROR" not in output and "| INFO" not in output, output
+
+
+@pytest.fixture(scope="module")
+def harness():
+    with prefect_test_harness(server_startup_timeout=120):
+        yield
+
+
+@pytest.fixture(scope="module")
+def sim_warehouse(harness, tmp_path_factory) -> Path:
+    """One simulated episode with two datasets: MCAP files to import elsewhere."""
+    warehouse = tmp_path_factory.mktemp("sim") / "wh"
+    run_pipeline(RunConfig(episodes_per_task=2, datasets=("inbc", "loc"), audit_episodes=0, warehouse=str(warehouse), workers=1))
+    return warehouse
+
+
+def test_an_import_with_no_usable_input_says_so_in_one_line_and_commits_its_rejects(tmp_path: Path) -> None:
+    bad = tmp_path / "garbage.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    warehouse = tmp_path / "wh"
+    result = llara("import", "mcap", str(bad), "--warehouse", str(warehouse), cwd=tmp_path)
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert_clean(result)
+    assert result.stdout.startswith("llara-data import mcap ") and ": 1 input\n" in result.stdout
+    lines = result.stderr.strip().splitlines()
+    assert lines == ['llara-data: 0 of 1 inputs usable; 1 rejected: see `llara-data sql "SELECT * FROM rejects"`']
+    rejects = read_table(warehouse, "rejects").to_pylist()
+    assert [(r["source_path"], r["stage"]) for r in rejects] == [(str(bad), "import")]
+    assert "not an MCAP file" in rejects[0]["reason"]
+    runs = read_table(warehouse, "runs").to_pylist()
+    assert [r["status"] for r in runs] == ["rejected"]
+
+
+def test_an_import_of_one_good_and_two_bad_inputs_commits_the_good_one(sim_warehouse: Path, tmp_path: Path) -> None:
+    good = sorted((sim_warehouse / "mcap").rglob("*.mcap"))[0]
+    inputs = tmp_path / "in"
+    inputs.mkdir()
+    shutil.copy(good, inputs / "good.mcap")
+    (inputs / "garbage.mcap").write_bytes(b"\x89MCAP0\r\n but nothing after")
+    (inputs / "truncated.mcap").write_bytes(good.read_bytes()[:2000])
+    warehouse = tmp_path / "wh"
+    result = llara("import", "mcap", str(inputs), "--warehouse", str(warehouse), "--audit", "1", cwd=tmp_path)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert_clean(result)
+    assert "Inputs:    3 given, 1 usable" in result.stdout
+    episodes = read_table(warehouse, "episodes").to_pylist()
+    assert len(episodes) == 1 and episodes[0]["mcap_path"].startswith("mcap/")
+    rejected = sorted(Path(r["source_path"]).name for r in read_table(warehouse, "rejects").to_pylist())
+    assert rejected == ["garbage.mcap", "truncated.mcap"]
+    assert read_table(warehouse, "conversations").num_rows > 0
+
+    again = llara("import", "mcap", str(inputs), "--warehouse", str(warehouse), "--audit", "0", cwd=tmp_path)
+    assert again.returncode == 0 and "nothing changed" in again.stdout, again.stdout + again.stderr
+    assert len(read_table(warehouse, "rejects")) == 2, "a re-run of the same input adds no rejects"
+
+
+def test_annotate_and_generate_redo_an_imported_warehouse_only_where_something_changed(harness, tmp_path: Path) -> None:
+    sample = shared_path("vima-sample")
+    warehouse = tmp_path / "wh"
+    inputs = tuple(str(p) for p in sorted(sample.iterdir()) if p.name in ("rotate", "visual_manipulation"))
+    base = {"warehouse": str(warehouse), "audit_episodes": 0, "workers": 1}
+    run_pipeline(RunConfig(source="vima", inputs=inputs, **base))
+    before = {name: read_table(warehouse, name) for name in ("boxes", "conversations", "mixtures")}
+
+    annotated = run_pipeline(RunConfig(source="warehouse", stage="annotate", datasets=(), **base))
+    assert annotated.work() == {"simulated": 0, "annotated": 0, "generated": 0, "mixed": 0, "skipped": 1}
+    generated = run_pipeline(RunConfig(source="warehouse", stage="generate", **base))
+    assert (generated.generated, generated.mixed) == (0, 0) and generated.skipped == 11 + 1
+    assert generated.episodes == annotated.episodes > 0
+    assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
+
+    pools = tmp_path / "pools"
+    pools.mkdir()
+    loc = json.loads((DEFAULT_DIR / "loc.json").read_text())
+    loc["templates"] = [f"Reworded: {t}" for t in loc["templates"]]
+    (pools / "loc.json").write_text(json.dumps(loc))
+    reworded = run_pipeline(RunConfig(source="warehouse", stage="generate", templates_dir=str(pools), **base))
+    assert reworded.generated == 1 and reworded.mixed == 1  # only loc uses the changed pool
+    rows = read_table(warehouse, "conversations").to_pylist()
+    assert all(r["human"].startswith("<image>\nReworded: ") for r in rows if r["dataset"] == "loc")
+    untouched = [r for r in before["conversations"].to_pylist() if r["dataset"] != "loc"]
+    assert [r for r in rows if r["dataset"] != "loc"] == untouched
+
+
+def test_generate_on_an_empty_warehouse_is_one_line(tmp_path: Path) -> None:
+    result = llara("generate", "--warehouse", str(tmp_path / "nothing"), cwd=tmp_path)
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "no annotated episodes" in result.stderr and not (tmp_path / "nothing").exists()
+
+
+def test_a_copied_warehouse_answers_the_same_sql_through_the_cli_and_duckdb(sim_warehouse: Path, tmp_path: Path) -> None:
+    original = tmp_path / "original"
+    shutil.copytree(sim_warehouse, original)
+    expected = llara("sql", COUNT_BY_DATASET, "--format", "csv", "--warehouse", str(original), cwd=tmp_path).stdout
+    copy = tmp_path / "elsewhere" / "copy"
+    shutil.copytree(original, copy)
+    shutil.rmtree(original)
+
+    answer = llara("sql", COUNT_BY_DATASET, "--format", "csv", "--warehouse", str(copy), cwd=tmp_path)
+    assert answer.returncode == 0, answer.stderr
+    assert answer.stdout == expected and expected.startswith("dataset,n\ninbc,")
+
+    other_directory = tmp_path / "elsewhere"  # a plain DuckDB client, after llara-data touched the copy
+    database = str(copy / "llara.duckdb")
+    script = f"import duckdb; print(duckdb.connect({database!r}, read_only=True).sql({COUNT_BY_DATASET!r}).fetchall())"
+    plain = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=other_directory)
+    assert plain.returncode == 0, plain.stderr
+    rows = [line.split(",") for line in expected.strip().splitlines()[1:]]
+    assert plain.stdout.strip() == str([(name, int(n)) for name, n in rows])
+    roots = duckdb.connect(str(copy / "llara.duckdb"), read_only=True).sql("SELECT root FROM warehouse_info").fetchall()
+    assert roots == [(str(copy),)]
