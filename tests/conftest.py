@@ -24,6 +24,22 @@ for _key, _value in PREFECT_DEFAULTS.items():
 
 BLOCK, BOWL, OTHER = 5, 6, 7
 
+
+@pytest.fixture(scope="session", autouse=True)
+def prefect_server_for_commands(tmp_path_factory: pytest.TempPathFactory):
+    """One real Prefect server for every `llara-data` command the tests run in a subprocess
+    (they inherit PREFECT_API_URL): an embedded server of their own would cost each command
+    about ten seconds to start and stop. The embedded path keeps its own tests, which drop
+    the variable (`test_packaging`, the console's default run in `test_cli`)."""
+    from prefect_server import prefect_server
+
+    with prefect_server(tmp_path_factory.mktemp("prefect-server")) as env:
+        os.environ["PREFECT_API_URL"] = env["PREFECT_API_URL"]
+        try:
+            yield
+        finally:
+            os.environ.pop("PREFECT_API_URL", None)
+
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"  # `../shared` beside the clone
 SHARED_PROPERTY = "shared_data"
 

@@ -53,8 +53,10 @@ def test_unwritable_warehouse_is_refused_before_any_work(tmp_path: Path) -> None
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 
-def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path) -> None:
+def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.delenv("PREFECT_API_URL")  # the README's way: Prefect's embedded server
     result = llara("run", "--episodes-per-task", "2", "--audit", "1", cwd=tmp_path)
+    assert "starting the embedded server" in result.stdout
     output = result.stdout + result.stderr
     assert result.returncode == 0, output
     assert "Traceback" not in output and "ERROR" not in output and "database is locked" not in output
