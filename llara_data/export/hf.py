@@ -35,9 +35,8 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from llara_data.export.llava import ExportError, _selection, _write_images, check_destination, put_in_place
+from llara_data.export.llava import ExportError, _selection, _write_images, put_in_place, start_export
 from llara_data.ids import stable_id
-from llara_data.warehouse.sql import SqlError, connect
 
 BATCH_ROWS = 256
 SHARD_BYTES = 256 * 1024 * 1024  # a shard is closed once its image bytes pass this
@@ -273,15 +272,9 @@ def export_hf(
     the fraction of episodes held out."""
     if not 0 <= validation < 1 or math.isnan(validation):
         raise ExportError(f"--validation must be a fraction in [0, 1), got {validation}")
-    check_destination(warehouse, out, overwrite)
-    try:
-        con = connect(warehouse)
-    except SqlError as exc:
-        raise ExportError(str(exc)) from None
-    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
+    con, partial = start_export(warehouse, out, overwrite)
     try:
         selection, params = _selection(con, dataset, aux_config)
-        shutil.rmtree(partial, ignore_errors=True)
         scratch = partial / ".images"
         scratch.mkdir(parents=True)
         (partial / DATA_DIR).mkdir()

@@ -124,15 +124,9 @@ def export_llava(
 
     Image paths in the JSON are relative to `<out>/images` (LLaVA's `--image_folder`).
     """
-    check_destination(warehouse, out, overwrite)
-    try:
-        con = connect(warehouse)
-    except SqlError as exc:
-        raise ExportError(str(exc)) from None
-    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
+    con, partial = start_export(warehouse, out, overwrite)
     try:
         selection, params = _selection(con, dataset, aux_config)
-        shutil.rmtree(partial, ignore_errors=True)
         (partial / IMAGES_DIR).mkdir(parents=True)
         images = _write_images(warehouse, con, selection, params, partial / IMAGES_DIR)
         samples = _write_json(con, selection, params, partial / JSON_NAME)
@@ -141,6 +135,19 @@ def export_llava(
         con.close()
         shutil.rmtree(partial, ignore_errors=True)
     return ExportSummary(out, samples, images)
+
+
+def start_export(warehouse: str | Path, out: Path, overwrite: bool) -> tuple[duckdb.DuckDBPyConnection, Path]:
+    """Check `out` may be written, connect to the warehouse's views, and name the hidden
+    folder the export is built in (next to `out`, so `put_in_place` is a rename)."""
+    check_destination(warehouse, out, overwrite)
+    try:
+        con = connect(warehouse)
+    except SqlError as exc:
+        raise ExportError(str(exc)) from None
+    partial = out.parent / f".{out.name}.partial-{os.getpid()}"
+    shutil.rmtree(partial, ignore_errors=True)
+    return con, partial
 
 
 def put_in_place(partial: Path, out: Path) -> None:
