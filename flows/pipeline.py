@@ -236,7 +236,6 @@ def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummar
             mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
             summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
             work.add(mix_work)
-            summary.skipped = work.skipped
             Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
     summary.skipped = work.skipped
     return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])]
