@@ -195,7 +195,7 @@ def prefect_timings(prefect_home: Path) -> tuple[dict[str, dict[str, float]], fl
 
 
 def _simulate(job: tuple[str, int, str]) -> tuple[str, int, bool, float]:
-    from llara_data.sim.rollout import simulate_episode
+    from llara_data.tasks.episode_loop import simulate_episode
 
     start = time.process_time()
     episode = simulate_episode(job[0], job[1], job[2])

@@ -110,35 +110,40 @@ def build_warehouse(root: Path, n: int, shard_size: int = SHARD_SIZE) -> list[st
     return parts
 
 
+def _all(root: Path, parts: list[str]) -> dict[str, int]:
+    """Samples per dataset, each dataset over `parts` by the flow's `generate_unit`."""
+    from llara_data.datasets.registry import DATASETS
+    from llara_data.stages.generate import generate_unit
+
+    return {name: generate_unit(name, root, dict.fromkeys(parts, ""), 0, "bench", None)[0] for name in DATASETS}
+
+
 def _chunk(args: tuple[str, list[str]]) -> dict[str, int]:
     """One process's share of a parallel pass (top level, so a process pool can run it)."""
-    from llara_data.datasets.registry import DATASETS
-    from llara_data.stages.generate import generate_datasets
-
     root, parts = args
-    return generate_datasets(DATASETS, Path(root), parts, 0, "bench", None, None)
+    return _all(Path(root), parts)
 
 
 def generate(root: Path, parts: list[str], mode: str) -> dict:
     """Every dataset over the warehouse, in one of three ways:
-    tasks     one `generate_dataset` per dataset, each over all shards (the flow today);
-    one_pass  `generate_datasets` for all, each shard read once;
+    tasks     one `generate_unit` per dataset, each over all shards (the flow), timed each;
+    one_pass  the same in one go, then mixtures and the check (`worker`);
     parallel  one_pass over contiguous shard chunks in one process per CPU."""
     from concurrent.futures import ProcessPoolExecutor
 
     from llara_data.datasets.registry import DATASETS
-    from llara_data.stages.generate import generate_dataset, generate_datasets
+    from llara_data.stages.generate import generate_unit
 
     per_dataset: dict[str, dict] = {}
     start, cpu = time.perf_counter(), cpu_seconds()
     if mode == "tasks":
         for name in DATASETS:
             t = time.perf_counter()
-            samples = generate_dataset(name, root, parts, 0, "bench", None, None)
+            samples = generate_unit(name, root, dict.fromkeys(parts, ""), 0, "bench", None)[0]
             seconds = time.perf_counter() - t
             per_dataset[name] = {"samples": samples, "seconds": round(seconds, 3), "samples_per_s": round(samples / seconds)}
     elif mode == "one_pass":
-        per_dataset = {k: {"samples": v} for k, v in generate_datasets(DATASETS, root, parts, 0, "bench", None, None).items()}
+        per_dataset = {k: {"samples": v} for k, v in _all(root, parts).items()}
     else:
         workers = CORES
         size = -(-len(parts) // workers)

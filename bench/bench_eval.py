@@ -17,7 +17,7 @@ import time
 from bench.common import peak_rss_mb, write_result
 from llara_data.policy.evaluation import EvalConfig, evaluate, validate
 from llara_data.policy.loop import eval_seeds
-from llara_data.sim.rollout import simulate_episode
+from llara_data.tasks.episode_loop import simulate_episode
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """Issue 9 benchmark: VIMA-Data import (restricted unpickling, JPEG decoding, MCAP writing)
 in episodes per second on a pool of 2 processes, from folders and from a zip read in place.
 
-The inputs are synthetic episodes in VIMA-Data's layout (`llara_data.importers.synthetic`),
+The inputs are synthetic episodes in VIMA-Data's layout (`tests/synthetic_episodes.py`),
 1 to 3 steps each like most VIMA tasks, written before the clock starts.
 
     python -m bench.bench_import [--episodes 200] [--workers 2] [--out FILE]
@@ -20,7 +20,7 @@ from typing import Any
 
 from bench.common import write_result
 from llara_data.importers import ImportSummary, VimaSource, find_vima_episodes, import_vima_sources
-from llara_data.importers.synthetic import write_synthetic_episode
+from tests.synthetic_episodes import write_synthetic_episode
 
 CHUNK = 10  # episodes per task sent to a worker
 

@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     os.environ.setdefault("PREFECT_HOME", tempfile.mkdtemp(prefix="llara-bench-prefect-"))
-    from llara_data.cli import PREFECT_DEFAULTS
+    from llara_data.cli.common import PREFECT_DEFAULTS
 
     for key, value in PREFECT_DEFAULTS.items():
         os.environ.setdefault(key, value)

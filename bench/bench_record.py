@@ -20,7 +20,7 @@ from bench.common import write_result
 from llara_data.annotate.boxes import boxes_from_mask
 from llara_data.episode import Episode
 from llara_data.record import read_episode, write_episode
-from llara_data.sim.rollout import simulate_episode
+from llara_data.tasks.episode_loop import simulate_episode
 
 
 def vima_layout_bytes(episode: Episode) -> int:

@@ -30,9 +30,9 @@ from bench.common import write_result
 from llara_data.sim import rendering, world
 from llara_data.sim.poses import IDENTITY, yaw_quaternion
 from llara_data.sim.primitives import pick_place
-from llara_data.sim.rollout import simulate_episode
 from llara_data.sim.shapes import DRAGGED, SHAPES, shapes_of_kind
 from llara_data.sim.textures import BASE_TRAIN, DRAGGED_TRAIN, TEXTURES, texture_file
+from llara_data.tasks.episode_loop import simulate_episode
 
 VIMA_SECONDS_PER_EPISODE = 1.0  # the anchor: VIMA-Bench's fastest episodes on these cores
 TARGET_SPEEDUP = 20.0

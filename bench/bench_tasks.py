@@ -20,8 +20,8 @@ from pathlib import Path
 
 from bench.common import write_result
 from llara_data.policy.text_action import solved_through_text
-from llara_data.sim.rollout import simulate_episode
 from llara_data.tasks import TASKS
+from llara_data.tasks.episode_loop import simulate_episode
 
 ORACLE_TARGET = 95.0
 TEXT_TARGET = 90.0

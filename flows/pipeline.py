@@ -21,7 +21,7 @@ from typing import TypeVar
 from prefect import flow, get_run_logger, task
 from prefect.artifacts import create_markdown_artifact, create_table_artifact
 from prefect.cache_policies import NO_CACHE
-from prefect.futures import as_completed
+from prefect.futures import PrefectFuture, as_completed
 from prefect.runtime import flow_run
 from prefect.states import Completed, State
 from prefect.task_runners import TaskRunner, ThreadPoolTaskRunner
@@ -89,7 +89,9 @@ def annotate(
 
 @task(name="generate", cache_policy=NO_CACHE, task_run_name="generate-{dataset}")
 def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work] | State:
-    samples, work = call(generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt)
+    samples, work = call(
+        generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.subset
+    )
     return _unchanged((samples, work), work.done)
 
 
@@ -219,8 +221,9 @@ def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummar
     """collect (or import, or the warehouse's parts) -> annotate -> generate -> mix, writing the
     attempt's files and skipping units whose inputs are unchanged. Returns the episode ids
     the run worked on (what its audit samples from)."""
+    submitted: dict[str, PrefectFuture] = {}
     if config.source == "sim":
-        units = _collect(config, warehouse, summary, logger)
+        units, submitted = _collect(config, warehouse, attempt, summary, logger)
     elif config.source == "warehouse":
         units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
     else:
@@ -229,7 +232,7 @@ def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummar
         keys = annotated_parts(warehouse)
         summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
     else:
-        keys = _annotate(units, config, warehouse, attempt, summary, work, logger)
+        keys = _annotate(units, config, warehouse, attempt, summary, work, logger, submitted)
     if keys and config.datasets:
         generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
         if any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets):
@@ -242,14 +245,26 @@ def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummar
 
 
 def _annotate(
-    units: dict[str, list[str]], config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
+    units: dict[str, list[str]],
+    config: RunConfig,
+    warehouse: str,
+    attempt: str,
+    summary: RunSummary,
+    work: Work,
+    logger,
+    submitted: dict[str, PrefectFuture] | None = None,
 ) -> dict[str, str]:
-    """Annotate every part that has MCAP files; part -> its annotate key."""
+    """Annotate every part that has MCAP files (those in `submitted` are under way already);
+    part -> its annotate key."""
     parts = {part: paths for part, paths in units.items() if paths}
     if not parts:
         return {}
     progress = Stage("annotate", "episodes", sum(map(len, parts.values())), logger)
-    futures = {part: annotate.submit(paths, warehouse, part, config, attempt) for part, paths in parts.items()}
+    submitted = submitted or {}
+    futures = {
+        part: submitted[part] if part in submitted else annotate.submit(paths, warehouse, part, config, attempt)
+        for part, paths in parts.items()
+    }
     keys, done = {}, 0
     for part, future in futures.items():
         counts, part_work = future.result()
@@ -287,19 +302,37 @@ def _generate(
     return generated
 
 
-def _collect(config: RunConfig, warehouse: str, summary: RunSummary, logger) -> dict[str, list[str]]:
-    """Simulate in waves until each task has its solved episodes; MCAP paths by shard key."""
+def _collect(
+    config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger
+) -> tuple[dict[str, list[str]], dict[str, PrefectFuture]]:
+    """Simulate in waves until each task has its solved episodes; MCAP paths by shard key,
+    and the annotate tasks already submitted: a shard is annotated as soon as its kept
+    seeds are settled (`Collection.settled`), while later shards are still simulated."""
     collection = Collection.start(config)
     wanted = config.episodes_per_task * len(config.tasks)
     progress = Stage("collect", "episodes solved", wanted, logger)
-    while wave := collection.next_wave():
-        futures = [collect.submit(shard, warehouse) for shard in wave]
-        for future in as_completed(futures):
-            collection.add(future.result())
-            progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))
+    submitted: dict[str, tuple[list[str], PrefectFuture]] = {}
+    try:
+        while wave := collection.next_wave():
+            futures = [collect.submit(shard, warehouse) for shard in wave]
+            for future in as_completed(futures):
+                attempts = future.result()
+                collection.add(attempts)
+                progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))
+                for shard, paths in collection.settled(attempts[0].task) if attempts else []:
+                    if shard.key not in submitted:
+                        submitted[shard.key] = paths, annotate.submit(paths, warehouse, shard.key, config, attempt)
+    except BaseException:
+        for _, future in submitted.values():  # the failed run discards its files: none may still be written after
+            future.wait()
+        raise
     progress.finish()
     summary.simulated = sum(a.simulated for tried in collection.attempts.values() for a in tried.values())
-    return {shard.key: paths for shard, paths in collection.shards()}
+    units = {shard.key: paths for shard, paths in collection.shards()}
+    for key, (paths, _) in submitted.items():
+        if units.get(key) != paths:  # settled means final: anything else is a bug, not a retry
+            raise RuntimeError(f"shard {key} changed after it was annotated")
+    return units, {key: future for key, (_, future) in submitted.items()}
 
 
 def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger) -> dict[str, list[str]]:

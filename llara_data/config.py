@@ -15,6 +15,9 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import get_args, get_origin, get_type_hints
 
+from llara_data.datasets import registry
+from llara_data.datasets.subsets import SUBSETS
+from llara_data.episode import PARTITIONS
 from llara_data.ids import stable_id
 
 # The default number of workers: the cores this process may run on (a container or
@@ -23,8 +26,7 @@ CORES = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os
 DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_data.storage`)
 MAX_WORKERS = 4 * CORES  # more worker processes only contend for the cores (and memory)
 DEFAULT_TASKS = ("visual_manipulation",)
-DEFAULT_DATASETS = ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
-PARTITIONS = ("L1", "L2", "L3", "L4")
+DEFAULT_DATASETS = registry.import_defaults("sim")  # the eleven of the paper
 SHARD_SIZE = 64  # episodes per unit of work and per Parquet part file: fewer, larger files write faster
 RUNNERS = ("local", "dask")
 SOURCES = ("sim", "vima", "coco", "mcap", "warehouse")  # warehouse: redo stages over what it holds
@@ -34,6 +36,9 @@ IMPORT_SHARD_SIZE = 64  # imported episodes per unit of work
 # the code version, which the units' own keys follow (so a code change redoes only the
 # units whose code changed, under the same run id).
 HOW_NOT_WHAT = ("warehouse", "workers", "runner", "dask_address", "audit_episodes", "code_version")
+# Settings added after run ids were first given out: they count only when set, so a
+# configuration that leaves them unset keeps its run id (and its rows' run_id).
+COUNT_WHEN_SET = ("subset",)
 
 
 class ConfigError(ValueError):
@@ -53,6 +58,7 @@ class RunConfig:
     seed: int = 0
     partition: str = "L1"
     datasets: tuple[str, ...] = DEFAULT_DATASETS
+    subset: str | None = None  # generate from a VIMA-0.8k/8k/80k-style subset of the episodes: "0.8k", "8k" or "80k"
     audit_episodes: int = 3
     box_convention: str = "llara"
     templates_dir: str | None = None
@@ -65,7 +71,7 @@ class RunConfig:
     @property
     def run_id(self) -> str:
         """Content id of the fields that decide the rows (not where, how fast, or what is audited)."""
-        decisive = {k: v for k, v in asdict(self).items() if k not in HOW_NOT_WHAT}
+        decisive = {k: v for k, v in asdict(self).items() if k not in HOW_NOT_WHAT and not (k in COUNT_WHEN_SET and v is None)}
         return stable_id("run", json.dumps(decisive, sort_keys=True, default=list))
 
     def to_json(self) -> str:
@@ -202,6 +208,8 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
         raise ConfigError(f"unknown box convention {config.box_convention!r}; use llara or exact")
     if config.partition not in PARTITIONS:
         raise ConfigError(f"unknown partition {config.partition!r}; use one of {', '.join(PARTITIONS)}")
+    if config.subset is not None and config.subset not in SUBSETS:
+        raise ConfigError(f"unknown subset {config.subset!r}; use one of {', '.join(SUBSETS)}")
     images = str(Path(config.images).resolve()) if config.images else None
     workers = min(config.workers, MAX_WORKERS)
     checked = {"tasks": tasks, "datasets": datasets, "inputs": inputs, "images": images, "workers": workers}

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 VIEWS: tuple[str, ...] = ("front", "top")
+# VIMA-Bench's generalisation levels an episode belongs to (`tasks.base.partition_textures`).
+PARTITIONS: tuple[str, ...] = ("L1", "L2", "L3", "L4")
 IMAGE_HEIGHT = 128
 IMAGE_WIDTH = 256
 

@@ -254,11 +254,6 @@ def remove(loc: str, missing_ok: bool = True) -> None:
             raise
 
 
-def make_dirs(loc: str) -> None:
-    """Create a directory and its parents (object stores need none: a no-op there)."""
-    filesystem(loc).makedirs(_path(loc), exist_ok=True)
-
-
 def find(loc: str) -> list[str]:
     """Every file under a directory, recursively, as sorted locations ([] if it is missing)."""
     fs = filesystem(loc)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import ast
 import hashlib
 from collections.abc import Iterable
-from functools import lru_cache
+from functools import cache, lru_cache
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -36,8 +36,10 @@ def package_version() -> str:
         return "0+unknown"
 
 
+@cache
 def library_version(distribution: str) -> str:
-    """An installed library's version ("absent" when it is not installed)."""
+    """An installed library's version ("absent" when it is not installed). Cached: reading
+    a distribution's metadata costs about 1 ms, and every collected episode's key asks."""
     try:
         return version(distribution)
     except PackageNotFoundError:

@@ -6,13 +6,13 @@ import atexit
 import os
 import shutil
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from llara_data.cli import PREFECT_DEFAULTS
+from llara_data.cli.common import PREFECT_DEFAULTS
 from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH, Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.text.coordinates import table_to_front_pixel
 
@@ -26,19 +26,45 @@ BLOCK, BOWL, OTHER = 5, 6, 7
 
 
 @pytest.fixture(scope="session", autouse=True)
-def prefect_server_for_commands(tmp_path_factory: pytest.TempPathFactory):
+def prefect_server_for_commands(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
     """One real Prefect server for every `llara-data` command the tests run in a subprocess
     (they inherit PREFECT_API_URL): an embedded server of their own would cost each command
     about ten seconds to start and stop. The embedded path keeps its own tests, which drop
-    the variable (`test_packaging`, the console's default run in `test_cli`)."""
+    the variable (`test_packaging`, the console's default run in `test_cli`). Yields the
+    environment for processes that talk to it (`serve`, `deploy`, a worker)."""
     from prefect_server import prefect_server
 
     with prefect_server(tmp_path_factory.mktemp("prefect-server")) as env:
         os.environ["PREFECT_API_URL"] = env["PREFECT_API_URL"]
         try:
-            yield
+            yield {**os.environ}
         finally:
             os.environ.pop("PREFECT_API_URL", None)
+
+
+@pytest.fixture(scope="module")
+def harness(prefect_server_for_commands: dict[str, str]) -> Iterator[None]:
+    """Flows run in this process (`run_pipeline`) against the session's server, as Prefect's
+    `prefect_test_harness` points them at a server of its own: the same settings, without
+    starting and migrating a server per module. Per module, so tests outside keep their
+    own settings (Prefect reads PREFECT_API_URL once, at import)."""
+    import prefect.context
+    from prefect.events.worker import EventsWorker
+    from prefect.logging.handlers import APILogWorker
+    from prefect.settings import PREFECT_API_URL, temporary_settings
+
+    url = prefect_server_for_commands["PREFECT_API_URL"]
+    with (
+        temporary_settings(updates={PREFECT_API_URL: url}),
+        prefect.context._temporary_global_settings_context(prefect.context.get_settings_context()),
+    ):
+        yield
+        try:  # send what is queued while the settings still name the server, as the harness does
+            APILogWorker.instance().drain()
+        except RuntimeError:  # never started
+            pass
+        EventsWorker.drain_all()
+
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared"  # `../shared` beside the clone
 SHARED_PROPERTY = "shared_data"

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import uuid
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 import pytest
-from rerun.blueprint.components import LoopMode, PlayState
+from rerun.blueprint.components import ContainerKind, LoopMode, PanelState, PlayState
 from rerun.chunk import RrdReader
 
 from llara_data.annotate.boxes import boxes_from_mask
 from llara_data.audit import AuditEpisode, episode_root, write_audit
-from llara_data.audit.recording import _samples_by_dataset_and_step, _verbatim, pixel_centre
+from llara_data.audit.markdown import object_name, verbatim
+from llara_data.audit.recording import _samples_by_dataset_and_step, pixel_centre
 from llara_data.episode import (
     IMAGE_HEIGHT,
     IMAGE_WIDTH,
@@ -199,11 +201,76 @@ def _shown(rules: list[str], origin: str, entities: set[str]) -> set[str]:
     return shown
 
 
-def test_blueprint_is_sent(audit_file: Path) -> None:
+def _tree(layout: dict[str, dict[str, list]], ref: str) -> tuple:
+    """A container as (kind, name, [children]), a view as (class, name, origin, contents,
+    2D bounds or None): the blueprint's tree as the viewer builds it from `ref` down."""
+    components = layout.get(f"/{ref}", {})
+    if ref.startswith("view/"):
+        bounds = layout.get(f"/{ref}/VisualBounds2D", {}).get("VisualBounds2D:range", [None])[0]
+        return (
+            components["ViewBlueprint:class_identifier"][0],
+            components["ViewBlueprint:display_name"][0],
+            components["ViewBlueprint:space_origin"][0],
+            layout[f"/{ref}/ViewContents"]["ViewContents:query"],
+            bounds,
+        )
+    kind = ContainerKind(components["ContainerBlueprint:container_kind"][0]).name
+    name = components.get("ContainerBlueprint:display_name", [None])[0]
+    return kind, name, [_tree(layout, child) for child in components["ContainerBlueprint:contents"]]
+
+
+def _expected_tab(episode_id: str) -> tuple:
+    """blueprint.py's documented tab for a `_fixture` episode: pictures left, text right."""
+    root = "/" + episode_root(episode_id)
+    image = {"x_range": [0.0, 256.0], "y_range": [0.0, 128.0]}  # the whole 256 x 128 frame
+    rgb, mask = ["+ $origin/**", "- $origin/segmentation"], ["$origin/segmentation"]
+    # the dragged letter's box (116..139, 54..74) with a 10 px margin, 20 below for its label
+    dragged = {"x_range": [106.0, 150.0], "y_range": [44.0, 95.0]}
+    pictures = ("Vertical", None, [
+        ("2D", "front: rgb, boxes, pick → place", f"{root}/front", rgb, image),
+        ("2D", "top: rgb, boxes", f"{root}/top", rgb, image),
+        ("Horizontal", None, [
+            ("2D", "front segmentation", f"{root}/front", mask, image),
+            ("2D", "top segmentation", f"{root}/top", mask, image),
+            ("TimeSeries", "rotation (deg)", f"{root}/rotation_deg", ["$origin/**"], None),
+        ]),
+    ])  # fmt: skip
+    conversations = [("TextDocument", name, f"{root}/conversations/{name}", ["$origin"], None) for name in ("inbc", "loc", "det")]
+    text = ("Vertical", None, [
+        ("Tabs", "conversations", conversations),
+        ("Horizontal", None, [
+            ("TextDocument", "prompt", f"{root}/prompt", ["$origin"], None),
+            ("Grid", "reference images", [("2D", "{dragged_obj}", f"{root}/prompt/dragged_obj/front", rgb, dragged)]),
+        ]),
+    ])  # fmt: skip
+    return "Horizontal", f"visual_manipulation · L1 · {episode_id}", [pictures, text]
+
+
+def test_the_layout_is_one_documented_tab_per_episode(audit_file: Path) -> None:
+    """The layout blueprint read back from the file: a tab per episode, in the given order,
+    each the tree blueprint.py draws (which view shows which origin and contents, framed
+    how), the first episode and the policy dataset's conversation open, the side panels
+    and the time panel collapsed, the time panel on the step timeline."""
     reader = RrdReader(audit_file)
     assert [entry.application_id for entry in reader.recordings()] == ["llara-data"]
     assert len(reader.blueprints()) == 2  # the opening time panel, then the layout
-    assert "/viewport" in _layout(audit_file)
+    layout = _layout(audit_file)
+    root = "container/" + str(uuid.UUID(bytes=bytes(layout["/viewport"]["ViewportBlueprint:root_container"][0])))
+    episodes = ["sim-visual_manipulation-7", "sim-visual_manipulation-8"]
+    assert _tree(layout, root) == ("Tabs", None, [_expected_tab(episode) for episode in episodes])
+
+    tabs = layout[f"/{root}"]["ContainerBlueprint:contents"]
+    assert layout[f"/{root}"]["ContainerBlueprint:active_tab"] == [tabs[0]]
+    for tab in tabs:
+        text = layout[f"/{tab}"]["ContainerBlueprint:contents"][1]
+        conversations = layout[f"/{text}"]["ContainerBlueprint:contents"][0]
+        first = layout[f"/{conversations}"]["ContainerBlueprint:contents"][0]
+        assert layout[f"/{conversations}"]["ContainerBlueprint:active_tab"] == [first]  # inbc
+    collapsed = [PanelState.Collapsed.value]
+    assert layout["/blueprint_panel"]["PanelBlueprint:state"] == collapsed
+    assert layout["/selection_panel"]["PanelBlueprint:state"] == collapsed
+    assert layout["/time_panel"]["TimePanelBlueprint:state"] == collapsed
+    assert layout["/time_panel"]["TimePanelBlueprint:fps"] == [1.0]
 
 
 def test_each_view_shows_its_entities(audit_file: Path) -> None:
@@ -338,14 +405,34 @@ def test_conversations_are_shown_verbatim_per_step(audit_file: Path) -> None:
     assert "wooden bowl" in loc[1][0] and "no sample" in loc[0][0]  # loc's sample has frame "1" and no step
 
 
+def test_the_prompt_panel_names_placeholders_facts_and_objects(audit_file: Path) -> None:
+    """The static prompt text as logged: the prompt escaped, what each placeholder shows, the
+    episode's facts, then every object by segmentation id with its role."""
+    root = "/" + episode_root(EPISODE_ID)
+    (text,) = _logged(audit_file, f"{root}/prompt", "TextDocument:text")[None]
+    assert text.splitlines() == [
+        r"### Put the {dragged\_obj} into the {base\_obj}.",
+        "",
+        "- `{dragged_obj}` is **red letter T** (object)",
+        "",
+        "`visual_manipulation` · partition L1 · seed 0 · sim · 1 action(s) · success **True** · suction",
+        "",
+        "**Objects** (segmentation id: name, role)",
+        "",
+        "- 5: red letter T (dragged)",
+        "- 6: wooden bowl (base)",
+    ]
+    assert object_name(_fixture().episode, 9) == "object 9"  # an id the episode does not list
+
+
 def test_verbatim_keeps_text_and_lines() -> None:
-    assert _verbatim("a <b>(0.5, 0.5)</b>") == r"a \<b\>(0.5, 0.5)\</b\>"
-    assert _verbatim("Step 1: x\nStep 2: y") == "Step 1: x  \nStep 2: y"
-    assert _verbatim("1. not a list") == r"1\. not a list"
-    assert _verbatim("- not a list") == r"\- not a list"
-    assert _verbatim("# not a heading") == r"\# not a heading"
-    assert _verbatim("    not code") == "&nbsp;&nbsp;&nbsp;&nbsp;not code"
-    assert _verbatim("R&D *x* [l](u)") == r"R\&D \*x\* \[l\](u)"
+    assert verbatim("a <b>(0.5, 0.5)</b>") == r"a \<b\>(0.5, 0.5)\</b\>"
+    assert verbatim("Step 1: x\nStep 2: y") == "Step 1: x  \nStep 2: y"
+    assert verbatim("1. not a list") == r"1\. not a list"
+    assert verbatim("- not a list") == r"\- not a list"
+    assert verbatim("# not a heading") == r"\# not a heading"
+    assert verbatim("    not code") == "&nbsp;&nbsp;&nbsp;&nbsp;not code"
+    assert verbatim("R&D *x* [l](u)") == r"R\&D \*x\* \[l\](u)"
 
 
 def test_datasets_in_tab_order() -> None:

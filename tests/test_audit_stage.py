@@ -17,8 +17,8 @@ from rerun.chunk import RrdReader
 
 from llara_data.audit import episode_root
 from llara_data.audit import viewer as viewer_module
-from llara_data.audit.cli import add_audit_arguments, cmd_audit
 from llara_data.audit.viewer import start_web_viewer, stop, web_viewer_url
+from llara_data.cli.audit import add_audit_arguments, cmd_audit
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
 from llara_data.stages.annotate import annotate_shard
@@ -290,12 +290,9 @@ def test_rerun_executable_is_the_sdks_binary() -> None:
 
 
 def test_the_llara_data_audit_subcommand(warehouse, tmp_path: Path, capsys) -> None:
-    """Once `llara-data audit` is wired into llara_data.cli, it behaves as above."""
-    from llara_data.cli import build_parser, main
+    """`llara-data audit`, through the command's own entry point, behaves as above."""
+    from llara_data.cli import main
 
-    subcommands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
-    if "audit" not in subcommands.choices:
-        pytest.skip("llara-data audit is not wired into llara_data.cli yet")
     wh, ids = warehouse
     out = tmp_path / "main.rrd"
     assert main(["audit", "--warehouse", str(wh), "--episode", ids[1], "--out", str(out)]) == 0

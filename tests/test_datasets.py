@@ -18,7 +18,7 @@ from llara_data.datasets.mixtures import CONFIGS, mixtures, table_index, warehou
 from llara_data.datasets.registry import DATASETS, GENERATORS
 from llara_data.datasets.samples import Context, human
 from llara_data.datasets.subsets import quotas, select_episodes
-from llara_data.stages.generate import generate_dataset, generate_datasets
+from llara_data.stages.generate import generate_unit
 from llara_data.text.parse import SPATIAL_RE, parse_steps
 from llara_data.text.rt2 import decode, decode_table
 from llara_data.text.rt2 import parse_steps as token_steps
@@ -185,7 +185,7 @@ def warehouse(tmp_path: Path) -> Path:
     _write_part(tmp_path, "visual_manipulation-L1-000001", [2])
     parts = ["visual_manipulation-L1-000000", "visual_manipulation-L1-000001"]
     for name in [*DATASETS, "inbc:single-step", "rt2:d"]:
-        generate_dataset(name, tmp_path, parts, 0, "run", None, None)
+        generate_unit(name, tmp_path, dict.fromkeys(parts, ""), 0, "run", None)
     return tmp_path
 
 
@@ -248,7 +248,7 @@ def test_subsets_are_uniform_over_tasks_nested_and_seeded() -> None:
     assert [sum(e.startswith(t) for e in small) for t in "abc"] == [7, 7, 7]
     assert [sum(e.startswith(t) for e in large) for t in "abc"] == [27, 26, 7]
     assert small == select_episodes(list(reversed(episodes)), 21, seed=1) != select_episodes(episodes, 21, seed=2)
-    assert len(select_episodes(episodes, "vima-0.8k", seed=0)) == len(episodes)
+    assert len(select_episodes(episodes, "0.8k", seed=0)) == len(episodes)
 
 
 def test_parsed_plans_round_trip(tables) -> None:
@@ -260,12 +260,13 @@ def test_parsed_plans_round_trip(tables) -> None:
 
 
 def test_same_configuration_and_seed_give_the_same_bytes(warehouse: Path, tmp_path_factory) -> None:
-    """A second warehouse, generated in one pass instead of dataset by dataset: same files, byte for byte."""
+    """A second warehouse, its datasets generated in the reverse order: same files, byte for byte."""
     other = tmp_path_factory.mktemp("again")
     _write_part(other, "visual_manipulation-L1-000000", [0, 1])
     _write_part(other, "visual_manipulation-L1-000001", [2])
     names = [*DATASETS, "inbc:single-step", "rt2:d"]
-    counts = generate_datasets(names, other, ["visual_manipulation-L1-000000", "visual_manipulation-L1-000001"], 0, "run", None)
+    parts = dict.fromkeys(["visual_manipulation-L1-000000", "visual_manipulation-L1-000001"], "")
+    counts = {name: generate_unit(name, other, parts, 0, "run", None)[0] for name in reversed(names)}
     assert sum(counts.values()) == read_table(warehouse, "conversations").num_rows
     write_mixtures(warehouse, 0, "run")
     write_mixtures(other, 0, "run")

@@ -1,5 +1,6 @@
-"""`llara-data deploy` as Prefect runs in production: a real server and a real process
-worker on loopback; the deployment names the installed module, the server checks its
+"""`llara-data deploy` as Prefect runs in production: a real server (the session's, see
+conftest.py; the pool and deployment names are this file's own) and a real process worker
+on loopback; the deployment names the installed module, the server checks its
 parameters against the flow's schema, and a run the worker takes completes with its
 artifacts and rows."""
 
@@ -11,8 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-from prefect_server import CLI, PREFECT, prefect_server, start, stop
+from prefect_server import CLI, PREFECT, start, stop
 
 from llara_data.warehouse.sql import query
 
@@ -51,13 +51,8 @@ print("RESULT", json.dumps(out))
 """
 
 
-@pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory):
-    with prefect_server(tmp_path_factory.mktemp("prefect")) as env:
-        yield env
-
-
-def test_a_process_worker_runs_the_deployed_pipeline(server: dict, tmp_path: Path) -> None:
+def test_a_process_worker_runs_the_deployed_pipeline(prefect_server_for_commands: dict, tmp_path: Path) -> None:
+    server = prefect_server_for_commands
     warehouse, elsewhere, worker_dir = tmp_path / "wh", tmp_path / "elsewhere", tmp_path / "worker"
     elsewhere.mkdir()
     worker_dir.mkdir()

@@ -16,7 +16,7 @@ from llara_data.datasets import dinbc, inbc
 from llara_data.datasets.inputs import group_episodes
 from llara_data.datasets.samples import Context
 from llara_data.episode import Action
-from llara_data.policy.act import random_action
+from llara_data.policy.actions import random_action
 from llara_data.policy.evaluation import EvalConfig, evaluate, run_unit, validate
 from llara_data.policy.interface import OracleStep, Query
 from llara_data.policy.loop import DROPPED, EXECUTED, RANDOM, UNPARSED, EpisodeResult, LoopOptions, eval_seeds, run_episode
@@ -26,7 +26,7 @@ from llara_data.policy.prompting import dialect
 from llara_data.policy.results import SuccessTable
 from llara_data.policy.text_action import action_text, through_text
 from llara_data.sim.poses import IDENTITY, yaw_quaternion
-from llara_data.sim.rollout import simulate_episode
+from llara_data.tasks.episode_loop import simulate_episode
 from llara_data.text.parse import ParseError
 from llara_data.text.rt2 import encode_table
 from llara_data.warehouse.manifest import load_manifest

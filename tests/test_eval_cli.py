@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from llara_data.cli import Parser
-from llara_data.policy.cli import add_eval_arguments, cmd_eval
+from llara_data.cli.common import Parser
+from llara_data.cli.evaluate import add_eval_arguments, cmd_eval
 from llara_data.warehouse.sql import query
 
 

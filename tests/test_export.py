@@ -10,7 +10,7 @@ import pytest
 from llara_data.annotate.rows import episode_rows
 from llara_data.export import llava
 from llara_data.export.llava import ExportError, export_llava
-from llara_data.stages.generate import generate_dataset
+from llara_data.stages.generate import generate_unit
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report import SECTIONS, composition, to_markdown
 from llara_data.warehouse.views import publish_views
@@ -24,7 +24,7 @@ def warehouse(tmp_path: Path) -> Path:
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
             write_rows(wh, name, rows, f"p{seed}")
         for dataset in ("inbc", "loc", "det"):
-            generate_dataset(dataset, wh, [f"p{seed}"], 0, "run", None)
+            generate_unit(dataset, wh, {f"p{seed}": ""}, 0, "run", None)
     publish_views(wh)
     return wh
 

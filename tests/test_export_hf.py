@@ -17,7 +17,7 @@ from llara_data.cli import main
 from llara_data.datasets.mixtures import write_mixtures
 from llara_data.export import hf
 from llara_data.export.hf import ExportError, export_hf, messages, validation_episodes
-from llara_data.stages.generate import generate_dataset
+from llara_data.stages.generate import generate_unit
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.sql import query
 from llara_data.warehouse.views import publish_views
@@ -34,7 +34,7 @@ def warehouse(tmp_path_factory: pytest.TempPathFactory) -> Path:
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
             write_rows(wh, name, rows, f"p{seed}")
         for dataset in ("inbc", "loc", "det"):
-            generate_dataset(dataset, wh, [f"p{seed}"], 0, RUN_ID, None)
+            generate_unit(dataset, wh, {f"p{seed}": ""}, 0, RUN_ID, None)
     now = datetime.now(UTC)
     run = dict(run_id=RUN_ID, started_at=now, finished_at=now, config_json="{}", code_version="9.9.9+abc1234", status="ok")
     write_rows(wh, "runs", [run], "runs")

@@ -14,7 +14,6 @@ from pathlib import Path
 import duckdb
 import pytest
 from conftest import shared_path
-from prefect.testing.utilities import prefect_test_harness
 
 from llara_data.config import RunConfig
 from llara_data.text.templates import DEFAULT_DIR
@@ -35,12 +34,6 @@ def assert_clean(result: subprocess.CompletedProcess[str]) -> None:
     """No traceback and no Prefect log line reached the console."""
     output = result.stdout + result.stderr
     assert "Traceback" not in output and "ERROR" not in output and "| INFO" not in output, output
-
-
-@pytest.fixture(scope="module")
-def harness():
-    with prefect_test_harness(server_startup_timeout=120):
-        yield
 
 
 @pytest.fixture(scope="module")

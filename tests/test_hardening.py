@@ -107,12 +107,12 @@ def test_rejects_accumulate_across_imports_and_a_rerun_does_not_duplicate(tmp_pa
 @pytest.fixture
 def exported_warehouse(tmp_path: Path) -> Path:
     """A warehouse with loc samples, as tests/test_export.py builds one."""
-    from llara_data.stages.generate import generate_dataset
+    from llara_data.stages.generate import generate_unit
 
     wh = tmp_path / "wh"
     for name, rows in episode_rows(make_episode(0), "ep0", "ep0.mcap").items():
         write_rows(wh, name, rows, "p0")
-    generate_dataset("loc", wh, ["p0"], 0, "run", None)
+    generate_unit("loc", wh, {"p0": ""}, 0, "run", None)
     publish_views(wh)
     return wh
 
@@ -244,9 +244,9 @@ def _zip_episode(archive: Path, episode: Path, names: list[str]) -> Path:
 
 def test_zip_entry_names_are_normalised_and_unknown_tasks_rejected(tmp_path: Path) -> None:
     from llara_data.importers import find_vima_episodes
-    from llara_data.importers.synthetic import write_synthetic_episode
     from llara_data.importers.vima import VIMA_TASKS
     from llara_data.tasks import TASKS
+    from tests.synthetic_episodes import write_synthetic_episode
 
     assert set(VIMA_TASKS) <= set(TASKS)
     episode = write_synthetic_episode(tmp_path / "src" / "rotate" / "000000", seed=1, n_steps=1)
@@ -267,7 +267,7 @@ def test_zip_entry_names_are_normalised_and_unknown_tasks_rejected(tmp_path: Pat
 
 def test_a_folder_of_an_unknown_task_is_rejected_with_a_reason(tmp_path: Path) -> None:
     from llara_data.importers import find_vima_episodes
-    from llara_data.importers.synthetic import write_synthetic_episode
+    from tests.synthetic_episodes import write_synthetic_episode
 
     write_synthetic_episode(tmp_path / "vima" / "evil_task" / "000000", seed=1, n_steps=1)
     write_synthetic_episode(tmp_path / "vima" / "rotate" / "000000", seed=2, n_steps=1)
@@ -288,7 +288,7 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     from llara_data.datasets.inputs import load_episodes
     from llara_data.importers import import_coco
     from llara_data.stages.annotate import annotate_shard
-    from llara_data.stages.generate import generate_dataset
+    from llara_data.stages.generate import generate_unit
 
     (tmp_path / "img").mkdir()
     for name in ("a.png", "b.png"):
@@ -309,7 +309,7 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     summary = import_coco(tmp_path / "boxes.json", tmp_path / "img", warehouse, "run")
     annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     made = {
-        name: generate_dataset(name, warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT)
+        name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0]
         for name in ("coco_rotation", "coco_put_on_top")
     }
     assert made == {"coco_rotation": 2, "coco_put_on_top": 1}

@@ -11,14 +11,18 @@ import pytest
 from PIL import Image
 
 from llara_data.annotate.boxes import pixel_extents
+from llara_data.datasets.coco_put_on_top import NAME as PUT_ON_TOP
+from llara_data.datasets.coco_put_on_top import generate as generate_put_on_top
+from llara_data.datasets.coco_rotation import MAX_ANGLE
+from llara_data.datasets.coco_rotation import NAME as ROTATION
+from llara_data.datasets.coco_rotation import generate as generate_rotation
 from llara_data.datasets.inputs import load_episodes
 from llara_data.datasets.samples import Context
 from llara_data.importers import Imported, Rejected, import_coco, iter_coco_episodes
 from llara_data.importers.coco import PixelBox, boxes_mask
-from llara_data.importers.coco_actions import MAX_ANGLE, PUT_ON_TOP, ROTATION, generate_put_on_top, generate_rotation
 from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
-from llara_data.stages.generate import generate_dataset
+from llara_data.stages.generate import generate_unit
 from llara_data.warehouse.parquet import read_table
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
@@ -119,8 +123,8 @@ def test_import_and_annotate_store_the_sizes_and_boxes(coco: Path, tmp_path: Pat
     # normalised by each image's own size (LLaRA's convention: integer centre, size x2 - x1)
     assert (duck["cx"], duck["cy"], duck["w"], duck["h"]) == (130 / 640, 69 / 320, 60 / 640, 39 / 320)
     assert boxes[(ids[12], "cupcake")]["h"] == 479 / 480
-    assert generate_dataset("loc", warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT) == 4
-    assert generate_dataset("det", warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT) == 2  # images with a box
+    assert generate_unit("loc", warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] == 4
+    assert generate_unit("det", warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] == 2  # images with a box
     det = next(
         r
         for r in read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist()

@@ -23,12 +23,12 @@ from llara_data.importers import (
     import_vima_sources,
     iter_vima_episodes,
 )
-from llara_data.importers.synthetic import vima_bench_stand_ins, write_synthetic_episode
 from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
-from llara_data.stages.generate import generate_dataset
+from llara_data.stages.generate import generate_unit
 from llara_data.text.coordinates import table_to_front_pixel
 from llara_data.warehouse.parquet import read_table
+from tests.synthetic_episodes import vima_bench_stand_ins, write_synthetic_episode
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
 STEPS = {"rearrange": 2, "rotate": 3}  # task -> steps of its synthetic episodes
@@ -246,7 +246,7 @@ def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dat
         col, row = round(a["pick_xy"][0] * 256), round(a["pick_xy"][1] * 128)
         assert box["x1"] <= col <= box["x2"] and box["y1"] <= row <= box["y2"]
     for dataset_name in ("inbc", "loc", "det"):
-        assert generate_dataset(dataset_name, warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT) > 0
+        assert generate_unit(dataset_name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] > 0
     inbc = [r for r in read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist() if r["dataset"] == "inbc"]
     assert len(inbc) == len(actions)
     assert any("<p>wooden bowl</p>" in r["human"] for r in inbc)
@@ -282,7 +282,7 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
         misses += not (front["x1"] <= col <= front["x2"] and front["y1"] <= row <= front["y2"])
     assert misses <= 1
     produced = {
-        name: generate_dataset(name, warehouse, ["p0"], 0, "run", None, attempt=ATTEMPT) for name in ("inbc", "loc", "det")
+        name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] for name in ("inbc", "loc", "det")
     }
     assert produced["inbc"] == len(actions) and produced["loc"] > produced["det"] > 0
 

@@ -5,20 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-from prefect.testing.utilities import prefect_test_harness
-
 from llara_data.config import RunConfig
 from llara_data.datasets.registry import DATASETS
 from llara_data.text.templates import DEFAULT_DIR
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import run_pipeline
-
-
-@pytest.fixture(scope="module")
-def harness():
-    with prefect_test_harness(server_startup_timeout=120):
-        yield
 
 
 def test_work_follows_what_changed(harness, tmp_path: Path) -> None:

@@ -16,7 +16,7 @@ from mcap.writer import CompressionType, Writer
 from llara_data.episode import Episode
 from llara_data.record import mcap_file, read_episode
 from llara_data.record.mcap_writer import _write
-from llara_data.sim.rollout import simulate_episode
+from llara_data.tasks.episode_loop import simulate_episode
 from tests.test_record import assert_episodes_equal, make_episode
 
 RERUN = Path(sys.executable).parent / "rerun"

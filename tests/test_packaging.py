@@ -20,10 +20,13 @@ def test_every_package_of_the_tree_is_in_the_wheel_list() -> None:
 
 
 def test_the_installed_wheel_runs_from_an_empty_directory_on_a_new_machine(tmp_path: Path) -> None:
-    """Build the wheel, install it into a new virtual environment with the pinned versions,
-    and run a one-episode pipeline from an empty directory under a new HOME with no Prefect
-    settings: Prefect's first start creates and migrates its database, which takes longer
-    than Prefect's own start-up timeout allows on two cores."""
+    """Build the wheel, install it with its dependencies (the pinned versions) into a new
+    virtual environment that sees nothing of the test environment, and run a one-episode
+    pipeline from an empty directory under a new HOME with no Prefect settings: Prefect's
+    first start creates and migrates its database, which takes longer than Prefect's own
+    start-up timeout allows on two cores. This pip installs into the new environment
+    (`--python`, so the environment needs no pip of its own) and skips byte-compiling
+    (Python compiles what it imports): the same files installed, in less time."""
     pip = [sys.executable, "-m", "pip"]
     built = subprocess.run(
         [*pip, "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path / "dist"), str(ROOT)],
@@ -32,9 +35,9 @@ def test_the_installed_wheel_runs_from_an_empty_directory_on_a_new_machine(tmp_p
     assert built.returncode == 0, built.stderr
     wheel = next((tmp_path / "dist").glob("llara_data-*.whl"))
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     installed = subprocess.run(
-        [venv / "bin" / "pip", "install", "-q", "-c", str(ROOT / "constraints.txt"), str(wheel)],
+        [*pip, "--python", venv / "bin" / "python", "install", "-q", "--no-compile", "-c", str(ROOT / "constraints.txt"), wheel],
         capture_output=True, text=True,
     )  # fmt: skip
     assert installed.returncode == 0, installed.stderr[-3000:]

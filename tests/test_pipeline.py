@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from prefect.testing.utilities import prefect_test_harness
 
 from llara_data.config import RunConfig
 from llara_data.datasets.check import check_warehouse
@@ -18,12 +17,6 @@ from llara_data.warehouse.sql import query
 from llara_data_flows.pipeline import run_pipeline
 
 RERUN = Path(sys.executable).with_name("rerun")
-
-
-@pytest.fixture(scope="module")
-def harness():
-    with prefect_test_harness(server_startup_timeout=120):
-        yield
 
 
 @pytest.fixture(scope="module")

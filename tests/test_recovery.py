@@ -5,6 +5,7 @@ run never interrupted."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -90,10 +91,20 @@ def clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return warehouse
 
 
+@pytest.fixture(scope="module")
+def small(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The warehouse of a two-episode run, made once: each test interrupts a run over its own
+    copy (a warehouse may move; its views follow it)."""
+    warehouse = tmp_path_factory.mktemp("small") / "wh"
+    assert llara("run", "--episodes-per-task", "2", "--audit", "0", "--warehouse", str(warehouse)).returncode == 0
+    return warehouse
+
+
 @pytest.mark.parametrize("stage", ["collect", "annotate", "generate"])
-def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(tmp_path: Path, clean: Path, stage: str) -> None:
-    killed = tmp_path / "killed"
-    assert llara("run", "--episodes-per-task", "2", "--audit", "0", "--warehouse", str(killed)).returncode == 0
+def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(
+    tmp_path: Path, clean: Path, small: Path, stage: str
+) -> None:
+    killed = shutil.copytree(small, tmp_path / "killed")
     before = query(killed, SNAPSHOT)
     recorded = set(killed.rglob("*.mcap"))
     reached = {
@@ -130,9 +141,8 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(t
     assert query(killed, "SELECT status, count(*) FROM runs GROUP BY 1 ORDER BY 1")[1] == [("completed", 2)]
 
 
-def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp_path: Path) -> None:
-    warehouse = tmp_path / "warehouse"
-    assert llara("run", "--episodes-per-task", "2", "--audit", "0", "--warehouse", str(warehouse)).returncode == 0
+def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp_path: Path, small: Path) -> None:
+    warehouse = shutil.copytree(small, tmp_path / "warehouse")
     before = query(warehouse, SNAPSHOT)
     recorded = set(warehouse.rglob("*.mcap"))
 

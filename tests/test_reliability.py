@@ -17,7 +17,6 @@ from pathlib import Path
 import fsspec
 import pytest
 from fsspec.implementations.memory import MemoryFileSystem
-from prefect.testing.utilities import prefect_test_harness
 
 from llara_data import storage
 from llara_data.config import RunConfig
@@ -121,12 +120,6 @@ class FullMemoryFileSystem(MemoryFileSystem):
         if type(self).written > type(self).capacity:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return super().pipe_file(path, value, mode=mode, **kwargs)
-
-
-@pytest.fixture(scope="module")
-def harness():
-    with prefect_test_harness(server_startup_timeout=120):
-        yield
 
 
 def test_a_store_that_fills_up_at_any_point_keeps_the_last_commit(harness) -> None:

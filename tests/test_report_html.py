@@ -12,7 +12,7 @@ import pytest
 
 from llara_data.annotate.rows import episode_rows
 from llara_data.cli import main
-from llara_data.stages.generate import generate_dataset
+from llara_data.stages.generate import generate_unit
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report_html import CHARTS, PLOTLY_SCRIPT_ID, render_html
 from llara_data.warehouse.sql import query
@@ -27,7 +27,7 @@ def _warehouse(root: Path, datasets: tuple[str, ...]) -> Path:
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
             write_rows(root, name, rows, f"p{seed}")
         for dataset in datasets:
-            generate_dataset(dataset, root, [f"p{seed}"], 0, "run", None)
+            generate_unit(dataset, root, {f"p{seed}": ""}, 0, "run", None)
     publish_views(root)
     return root
 

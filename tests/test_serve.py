@@ -1,4 +1,5 @@
-"""`llara-data serve` against a real Prefect server on loopback: the deployment is served,
+"""`llara-data serve` against a real Prefect server on loopback (the session's, see
+conftest.py; the deployment's own name keeps it apart): the deployment is served,
 names the installed module (not a path relative to where `serve` started), and a run
 triggered through Prefect's client completes and leaves its artifacts."""
 
@@ -9,8 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-from prefect_server import CLI, prefect_server, start, stop
+from prefect_server import CLI, start, stop
 
 TRIGGER = """
 import time
@@ -19,13 +19,13 @@ from prefect.client.orchestration import get_client
 from prefect.client.schemas.filters import ArtifactFilter, ArtifactFilterFlowRunId
 for attempt in range(120):
     try:
-        run = run_deployment("llara-data/nightly", timeout=240)
+        run = run_deployment("llara-data/served-nightly", timeout=240)
         break
     except Exception:
         time.sleep(1)
 print("STATE", run.state.type.value)
 with get_client(sync_client=True) as client:
-    deployment = client.read_deployment_by_name("llara-data/nightly")
+    deployment = client.read_deployment_by_name("llara-data/served-nightly")
     print("ENTRYPOINT", deployment.entrypoint, deployment.path)
     print("TIMEZONE", deployment.schedules[0].schedule.timezone)
     found = client.read_artifacts(artifact_filter=ArtifactFilter(flow_run_id=ArtifactFilterFlowRunId(any_=[run.id])))
@@ -33,17 +33,12 @@ with get_client(sync_client=True) as client:
 """
 
 
-@pytest.fixture
-def server(tmp_path: Path):
-    with prefect_server(tmp_path / "prefect") as env:
-        yield env
-
-
-def test_a_served_deployment_runs_on_request_with_its_artifacts(server: dict, tmp_path: Path) -> None:
+def test_a_served_deployment_runs_on_request_with_its_artifacts(prefect_server_for_commands: dict, tmp_path: Path) -> None:
+    server = prefect_server_for_commands
     warehouse, elsewhere = tmp_path / "wh", tmp_path / "elsewhere"
     elsewhere.mkdir()
     serving = start(
-        [CLI, "serve", "--cron", "0 3 * * *", "--timezone", "America/New_York", "--name", "nightly",
+        [CLI, "serve", "--cron", "0 3 * * *", "--timezone", "America/New_York", "--name", "served-nightly",
          "--episodes-per-task", "2", "--audit", "1", "--warehouse", str(warehouse)],
         server, tmp_path / "serve.log", cwd=elsewhere,
     )  # fmt: skip

@@ -13,12 +13,12 @@ from llara_data.episode import Episode
 from llara_data.sim.bullet import pybullet
 from llara_data.sim.cameras import FRONT, TOP
 from llara_data.sim.poses import yaw_quaternion
-from llara_data.sim.rollout import prompt_assets, simulate_episode
 from llara_data.sim.shapes import get_shape
 from llara_data.sim.workspace import draw_workspace
 from llara_data.sim.world import TABLE_X, TABLE_Y, World
 from llara_data.tasks import TASKS, TaskState, make_task
 from llara_data.tasks.base import partition_textures
+from llara_data.tasks.episode_loop import prompt_assets, simulate_episode
 
 TASK = "visual_manipulation"
 GRID = [(x, y) for x in np.linspace(0.28, 0.72, 5) for y in np.linspace(-0.46, 0.46, 7)]

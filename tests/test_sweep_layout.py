@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from llara_data.annotate.boxes import Box, boxes_from_mask
-from llara_data.sim.rollout import episode_rng
 from llara_data.sim.world import World
 from llara_data.tasks import TASKS, make_task
+from llara_data.tasks.episode_loop import episode_rng
 
 SWEEPS = ("sweep_without_exceeding", "sweep_without_touching")
 VIMA_LINE = (84, 7)  # front-view pixels, width x height

@@ -13,10 +13,10 @@ from llara_data.datasets.bc import PolicyState, name_reference, task_text
 from llara_data.episode import Episode
 from llara_data.policy.text_action import solved_through_text
 from llara_data.sim.poses import quaternion_yaw, yaw_quaternion
-from llara_data.sim.rollout import episode_rng, simulate_episode
 from llara_data.sim.shapes import BASE, DRAGGED, get_shape, height_variant
 from llara_data.sim.world import World
 from llara_data.tasks import TASKS, TaskState, make_task
+from llara_data.tasks.episode_loop import episode_rng, simulate_episode
 from llara_data.tasks.novel_noun import ids_of
 
 CONCEPT_TASKS = ("novel_adj", "novel_noun", "novel_adj_and_noun", "twist", "same_texture", "same_shape")

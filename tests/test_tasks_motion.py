@@ -18,10 +18,10 @@ import pytest
 from llara_data.datasets.bc import PolicyState, name_reference, task_text
 from llara_data.policy.text_action import solved_through_text
 from llara_data.sim.poses import IDENTITY, yaw_quaternion
-from llara_data.sim.rollout import episode_rng, simulate_episode
 from llara_data.sim.world import World
 from llara_data.tasks import TASKS, Task, TaskState, make_task
-from llara_data.tasks._sweep import INSIDE, RADIUS
+from llara_data.tasks.episode_loop import episode_rng, simulate_episode
+from llara_data.tasks.sweep_geometry import INSIDE, RADIUS
 
 MOTION_TASKS = ("sweep_without_exceeding", "sweep_without_touching", "manipulate_old_neighbor", "pick_in_order_then_restore")
 CASES = [(name, level) for name in MOTION_TASKS for level in TASKS[name].levels]

@@ -20,10 +20,10 @@ from llara_data.datasets.bc import PolicyState, name_reference, task_text
 from llara_data.policy.text_action import solved_through_text
 from llara_data.sim.poses import quaternion_yaw, yaw_quaternion
 from llara_data.sim.primitives import execute
-from llara_data.sim.rollout import episode_rng, simulate_episode
 from llara_data.sim.shapes import BASE, SHAPES
 from llara_data.sim.world import World
 from llara_data.tasks import TASKS, Task, TaskState, make_task
+from llara_data.tasks.episode_loop import episode_rng, simulate_episode
 
 SCENE_TASKS = ("scene_understanding", "rotate", "rearrange", "rearrange_then_restore", "follow_order", "follow_motion")
 CASES = [(name, level) for name in SCENE_TASKS for level in TASKS[name].levels]

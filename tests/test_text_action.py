@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from llara_data.episode import Action
-from llara_data.policy import action_text, text_action, through_text
+from llara_data.policy import action_from_text, action_text, through_text
 from llara_data.sim.poses import IDENTITY, quaternion_yaw, yaw_quaternion
 from llara_data.text.coordinates import front_norm_to_table, table_to_front_norm
 from llara_data.text.parse import ParseError
@@ -36,7 +36,7 @@ def test_push_reads_as_a_sweep_and_comes_back_a_push() -> None:
     push = Action(0, "push", (0.7, 0.1, 0.0), IDENTITY, (0.45, 0.1, 0.0), IDENTITY)
     text = action_text(push, "red small block")
     assert text.startswith("Sweep the <p>red small block</p> at") and "and stop at" in text
-    back = text_action(text)
+    back = action_from_text(text)
     assert back.primitive == "push" and back.pose0_rotation == IDENTITY == back.pose1_rotation
 
 
@@ -56,7 +56,7 @@ def test_round_trip_keeps_points_to_a_pixel_and_the_turn_to_a_degree(turn_deg: f
 def test_clockwise_degrees_become_a_negative_yaw() -> None:
     text = action_text(pick_place(-90))  # a -90 degree yaw is a quarter turn clockwise
     assert "<r>[90]</r>" in text
-    assert math.degrees(quaternion_yaw(text_action(text).pose1_rotation)) == pytest.approx(-90)
+    assert math.degrees(quaternion_yaw(action_from_text(text).pose1_rotation)) == pytest.approx(-90)
 
 
 def test_relative_turn_counts_not_the_absolute_yaws() -> None:
@@ -70,7 +70,7 @@ def test_step_labels_and_model_spacing_are_read() -> None:
         "Step 3: Pick up the <p>red block</p> at <b>( 0.250 ,0.500)</b>, rotate <r>[ -30 ]</r> degrees, "
         "and drop it at <b>(0.750, 0.600)</b>."
     )
-    back = text_action(text, step=2)
+    back = action_from_text(text, step=2)
     assert back.step == 2
     assert back.pose0_position[:2] == pytest.approx(front_norm_to_table(0.25, 0.5))
     assert math.degrees(quaternion_yaw(back.pose1_rotation)) == pytest.approx(30)
@@ -78,7 +78,7 @@ def test_step_labels_and_model_spacing_are_read() -> None:
 
 def test_text_without_an_action_raises() -> None:
     with pytest.raises(ParseError):
-        text_action("I would pick up the red block.")
+        action_from_text("I would pick up the red block.")
 
 
 def test_every_table_point_maps_back_within_a_pixel() -> None:

@@ -29,7 +29,8 @@ Actions are logged at their own step (the observation they start from). Samples 
 take it from a numeric `frame` (loc, det); samples on a prompt image (frame = placeholder name)
 are shown at every step, after that step's own. Where a step has no action, boxes or samples,
 the entity is cleared (or says so) so nothing stale from an earlier step shows. The timeline
-`log_time` is disabled: wall-clock time means nothing in an audit.
+`log_time` is disabled: wall-clock time means nothing in an audit. The text of the prompt
+and conversation panels is rendered by `audit.markdown`; this module only logs it.
 
 Segmentation opacity is not logged: the viewer's fallback draws a mask at half opacity over
 an image in the same view and opaque alone, so the default layout can show masks in their own
@@ -40,7 +41,6 @@ from __future__ import annotations
 
 import colorsys
 import math
-import re
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +52,8 @@ import rerun as rr
 
 from llara_data import storage
 from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint, opening_blueprint
+from llara_data.audit.markdown import conversation_markdown, object_name, prompt_markdown
+from llara_data.datasets import registry
 from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Episode, PromptAsset
 
 Row = Mapping[str, Any]
@@ -68,11 +70,6 @@ _PICK_COLOR = (40, 220, 80)
 _PLACE_COLOR = (240, 60, 60)
 _ARROW_COLOR = (255, 255, 255)
 
-# Tab order of the conversation datasets: the policy datasets first, then the auxiliary ones;
-# a dataset not listed here (a user's own) comes after them, by name.
-DATASET_ORDER: tuple[str, ...] = (
-    "inbc", "dinbc", "dinbc_l", "rt2", "rt2_image", "loc", "det", "act", "fut", "spa", "temp",
-)  # fmt: skip
 
 # The "pick" / "place" words: this many pixels above the moved object's box, or above the
 # point where the box is unknown (a label is about 5 image pixels tall at the default zoom).
@@ -100,11 +97,13 @@ def episode_root(episode_id: str) -> str:
 
 
 def dataset_sort_key(dataset: str) -> tuple[int, str]:
-    """Where a dataset's tab goes: `DATASET_ORDER`, then unknown names alphabetically."""
+    """Where a dataset's tab goes: the registry's audit order (policy datasets first, then
+    the auxiliary ones), then names the registry does not know, alphabetically."""
+    order = registry.audit_order()
     try:
-        return DATASET_ORDER.index(dataset), dataset
+        return order.index(dataset), dataset
     except ValueError:
-        return len(DATASET_ORDER), dataset
+        return len(order), dataset
 
 
 def write_audit(
@@ -183,7 +182,7 @@ def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:
         front_boxes = boxes_by_frame.get((str(step), "front"), [])
         _log_action(rec, root, episode, actions_by_step.get(step), front_boxes, view_size=front_size)
         for dataset, by_step in samples.items():
-            text = _conversation_markdown(dataset, step, n_steps, by_step.get(step, []), by_step.get(None, []))
+            text = conversation_markdown(dataset, step, n_steps, by_step.get(step, []), by_step.get(None, []))
             rec.log(f"{root}/conversations/{rr.escape_entity_path_part(dataset)}", _markdown(text))
 
     return EpisodeLayout(
@@ -277,7 +276,7 @@ def _log_action(
     place = np.array(pixel_centre(*row["place_xy"], width, height), dtype=np.float32)
     rotation = int(row["rotation_deg"])
     moved = row.get("moved_object_id")
-    what = row["primitive"] if moved is None else f"{row['primitive']} {_object_name(episode, int(moved))}"
+    what = row["primitive"] if moved is None else f"{row['primitive']} {object_name(episode, int(moved))}"
     label = f"{what}: rotate {rotation}°"
     moved_box = next((b for b in boxes if moved is not None and int(b["object_id"]) == int(moved)), None)
     rec.log(f"{action}/points", rr.Points2D([pick, place], colors=[_PICK_COLOR, _PLACE_COLOR], radii=2.5))
@@ -301,27 +300,7 @@ def _log_prompt(
     boxes_by_frame: Mapping[tuple[str, str], Sequence[Row]],
 ) -> list[AssetView]:
     """The prompt and episode facts as markdown, and each prompt asset's images, masks and boxes."""
-    lines = [
-        f"### {_escape_markdown(episode.prompt)}",
-        "",
-    ]
-    for name in sorted(episode.prompt_assets):
-        asset = episode.prompt_assets[name]
-        shown = ", ".join(_object_name(episode, object_id) for object_id in asset.object_ids)
-        lines.append(f"- `{{{name}}}` is **{_escape_markdown(shown)}** ({asset.kind})")
-    lines += [
-        "",
-        f"`{episode.task}` · partition {episode.partition} · seed {episode.seed} · {episode.source}"
-        f" · {len(episode.actions)} action(s) · success **{episode.success}** · {episode.end_effector}",
-        "",
-        "**Objects** (segmentation id: name, role)",
-        "",
-    ]
-    lines += [
-        f"- {obj.object_id}: {_escape_markdown(obj.name)} ({obj.role})"
-        for obj in sorted(episode.objects, key=lambda obj: obj.object_id)
-    ]
-    rec.log(f"{root}/prompt", _markdown("\n".join(lines)), static=True)
+    rec.log(f"{root}/prompt", _markdown(prompt_markdown(episode)), static=True)
 
     asset_views: list[AssetView] = []
     for name in sorted(episode.prompt_assets):
@@ -358,14 +337,6 @@ def _asset_bounds(asset: PromptAsset, view_name: str) -> tuple[float, float, flo
     return float(x0), float(x1), float(y0), float(y1)
 
 
-def _object_name(episode: Episode, object_id: int) -> str:
-    """The object's name, or its bare id where the episode does not list it."""
-    try:
-        return episode.object(object_id).name
-    except KeyError:
-        return f"object {object_id}"
-
-
 def _sample_step(row: Row) -> int | None:
     """The step a sample belongs to: its own, else a numeric frame (loc, det); None for a
     sample on a prompt image (its frame is the placeholder name)."""
@@ -387,72 +358,6 @@ def _samples_by_dataset_and_step(rows: Iterable[Row]) -> dict[str, dict[int | No
     return {dataset: grouped[dataset] for dataset in sorted(grouped, key=dataset_sort_key)}
 
 
-# Every ASCII punctuation character CommonMark gives a meaning to (a backslash before any
-# ASCII punctuation is a valid escape, so escaping one too many is harmless).
-_MARKDOWN_SPECIAL = set("\\`*_[]<>#|~&!")
-
-
-def _escape_markdown(text: str) -> str:
-    """Show training text verbatim: its `<p>`/`<b>` tags must not be read as HTML or markup."""
-    return "".join(f"\\{ch}" if ch in _MARKDOWN_SPECIAL else ch for ch in text)
-
-
-# A line starting like a list item, heading underline or rule would be read as one.
-_LINE_START_MARKUP = re.compile(r"^(\s*)(\d*)([-+=.)])")
-
-
-def _verbatim(text: str) -> str:
-    """Escaped text whose line breaks stay line breaks (multi-step answers are one per line)
-    and whose leading spaces are kept (four would otherwise start a code block)."""
-    lines = []
-    for line in text.split("\n"):
-        stripped = line.lstrip(" ")
-        indent = "&nbsp;" * (len(line) - len(stripped))
-        lines.append(indent + _LINE_START_MARKUP.sub(r"\1\2\\\3", _escape_markdown(stripped)))
-    return "  \n".join(lines)
-
-
 def _markdown(text: str) -> rr.TextDocument:
     """A text document the viewer renders as markdown."""
     return rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN)
-
-
-def _image_names(row: Row) -> str:
-    """The sample's images as `view/frame` (the `conversations.images` refs without the
-    episode id and extension), e.g. `front/0`."""
-    refs = row.get("images") or []
-    names = []
-    for ref in refs:
-        parts = str(ref).removesuffix(".png").split("/")
-        names.append("/".join(parts[1:]) if len(parts) > 2 else "/".join(parts))
-    return ", ".join(_escape_markdown(name) for name in names) or "none"
-
-
-def _sample_markdown(row: Row) -> str:
-    """One sample: a line of facts, then the query and the answer exactly as trained on.
-
-    Small headings mark the two turns (the viewer's markdown has no visibly bold weight).
-    """
-    facts = [f"image {_image_names(row)}"]
-    if row.get("variant"):
-        facts.append(f"variant {_escape_markdown(str(row['variant']))}")
-    if row.get("template_id") is not None:
-        facts.append(f"template {row['template_id']}")
-    facts.append(f"sample {row['sample_id']}")
-    return (
-        f"*{' · '.join(facts)}*\n\n###### Human\n\n{_verbatim(str(row['human']))}\n\n###### GPT\n\n{_verbatim(str(row['gpt']))}\n"
-    )
-
-
-def _conversation_markdown(dataset: str, step: int, n_steps: int, rows: Sequence[Row], on_prompt: Sequence[Row]) -> str:
-    """All samples of one dataset at one step, each with its query and answer, then the
-    dataset's samples on the prompt images (the same at every step). Steps are counted from
-    1 here ("step 1 of 2"), as people count; the `step` timeline and column count from 0."""
-    count = f"{len(rows)} sample{'s' if len(rows) != 1 else ''}" if rows else "no sample"
-    name = _escape_markdown(dataset)
-    parts = [f"##### {name} · step {step + 1} of {n_steps} · {count}"]
-    parts += [_sample_markdown(row) for row in rows]
-    if on_prompt:
-        parts.append(f"##### {name} · on the prompt images · {len(on_prompt)}")
-        parts += [_sample_markdown(row) for row in on_prompt]
-    return "\n\n---\n\n".join(parts)

@@ -14,9 +14,12 @@ import re
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
+from llara_data.datasets.answers import same
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of
-from llara_data.text.formats import action, obj, step
+from llara_data.text.describe import Describer
+from llara_data.text.formats import action, num, obj, step
+from llara_data.text.parse import ParsedAction, parse_steps
 
 PLACEHOLDER = re.compile(r"\{(\w+)\}")
 NO_HISTORY = "no-history"
@@ -76,7 +79,7 @@ def task_text(state: PolicyState, reference: Reference) -> str:
     return PLACEHOLDER.sub(write, state.prompt)
 
 
-def text_action(a: Row, name: str | None) -> str:
+def action_text(a: Row, name: str | None) -> str:
     """An action in LLaRA text, at the front-image coordinates of the actions table."""
     return action(
         a["primitive"], name, (a["pick_xy"][0], a["pick_xy"][1]), a["rotation_deg"], (a["place_xy"][0], a["place_xy"][1])
@@ -132,3 +135,30 @@ def generate_bc(
             yield conversation(
                 ctx, dataset, ep, str(a["step"]), sid, query(state_at(ep, t), instruction), answer, variant, template_id, **extra
             )
+
+
+def action_problems(p: ParsedAction, a: Row, ep: EpisodeTables, label: str) -> list[str]:
+    """A parsed action against the `actions` row it should say."""
+    expected = moved_name(ep, a)
+    problems = []
+    if p.primitive != ("push" if a["primitive"] == "push" else "pick_place"):
+        problems.append(f"{label}: primitive {p.primitive}, actions say {a['primitive']}")
+    if p.name != expected:
+        problems.append(f"{label}: object {p.name!r}, actions say {expected!r}")
+    for what, got, want in (("pick", p.pick, a["pick_xy"]), ("place", p.place, a["place_xy"])):
+        if not (same(got[0], want[0]) and same(got[1], want[1])):
+            problems.append(f"{label}: {what} ({num(got[0])}, {num(got[1])}), actions say ({num(want[0])}, {num(want[1])})")
+    if p.rotation_deg != a["rotation_deg"]:
+        problems.append(f"{label}: rotation {p.rotation_deg}, actions say {a['rotation_deg']}")
+    return problems
+
+
+def check_plan(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
+    """A plan answer (inbc, dinbc, dinbc_l): the remaining steps (only the next one for
+    single-step), numbered from the sample's step, each the actions row it names."""
+    t = row["step"]
+    steps = parse_steps(row["gpt"])
+    last = t + 1 if SINGLE_STEP in row["variant"].split(",") else len(ep.actions)
+    if [k for k, _ in steps] != list(range(t + 1, last + 1)):
+        return [f"steps {[k for k, _ in steps]}, expected {list(range(t + 1, last + 1))}"]
+    return [p for k, parsed in steps for p in action_problems(parsed, ep.actions[k - 1], ep, f"step {k}")]

@@ -10,11 +10,13 @@ the same text.
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
+from functools import partial
 
-from llara_data.datasets.bc import PolicyState, build_query, single_object, text_action
-from llara_data.datasets.inbc import generate_steps
+from llara_data.datasets.bc import NO_HISTORY, SINGLE_STEP, PolicyState, action_text, build_query, check_plan, single_object
+from llara_data.datasets.inbc import INSTRUCTION_POOL, generate_steps
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.text.formats import located, obj, scene
 
 NAME = "dinbc"
@@ -39,9 +41,23 @@ def box_reference(state: PolicyState, placeholder: str, asset: Row) -> str:
 
 def query(state: PolicyState, instruction: str, history: bool = True) -> str:
     """The dinbc query for `state` (the text after the image token)."""
-    return build_query(state, box_reference, text_action, instruction, history)
+    return build_query(state, box_reference, action_text, instruction, history)
 
 
 def generate(episodes: Iterable[EpisodeTables], ctx: Context, history: bool = True, multi_step: bool = True) -> Iterator[Row]:
     """One sample per action step of every episode."""
     return generate_steps(NAME, query, episodes, ctx, history, multi_step)
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check_plan,
+    summary="inbc with each reference image as its object's box (oracle detection)",
+    role="main",
+    rank=20,
+    audit_rank=20,
+    pools=(INSTRUCTION_POOL,),
+    variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
+    evaluable=True,
+)

@@ -13,10 +13,11 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 
 from llara_data.annotate.rows import frame_ref
-from llara_data.datasets.bc import PolicyState, build_query, generate_bc, option_variant, state_at, text_action
+from llara_data.datasets.bc import PolicyState, action_text, build_query, check_plan, generate_bc, option_variant, state_at
 from llara_data.datasets.inbc import INSTRUCTION_POOL
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.text.describe import BoxDescriber, Describer, ReferenceImage
 
 NAME = "dinbc_l"
@@ -42,7 +43,7 @@ def query(state: PolicyState, instruction: str, describer: Describer = DEFAULT_D
     def reference(s: PolicyState, placeholder: str, asset: Row) -> str:
         return f"<ref>{describer.describe(reference_image(s, placeholder, asset))}</ref>"
 
-    return build_query(state, reference, text_action, instruction, history)
+    return build_query(state, reference, action_text, instruction, history)
 
 
 def generate(
@@ -61,7 +62,7 @@ def generate(
             ctx,
             NAME,
             lambda state, text: query(state, text or "", describer, history),
-            text_action,
+            action_text,
             INSTRUCTION_POOL,
             variant,
             multi_step,
@@ -74,3 +75,27 @@ def generate(
             template_id, request = ctx.template(DESCRIBE_POOL, ctx.draw(sid))
             answer = describer.describe(reference_image(state, placeholder, asset))
             yield conversation(ctx, NAME, ep, placeholder, sid, request, answer, DESCRIBE, template_id)
+
+
+def check(row: Row, ep: EpisodeTables, describer: Describer) -> list[str]:
+    """A describe sample must hold the description the run's describer gives its
+    reference image; a plan, the actions (`bc.check_plan`)."""
+    if row["variant"] != DESCRIBE:
+        return check_plan(row, ep, describer)
+    asset = ep.prompt_assets.get(row["frame"])
+    if asset is None:
+        return [f"no prompt asset {row['frame']!r}"]
+    expected = describer.describe(reference_image(state_at(ep, 0), row["frame"], asset))
+    return [] if row["gpt"] == expected else ["description differs from the one the boxes give"]
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check,
+    summary="inbc with each reference image described in words, and describe samples",
+    role="main",
+    rank=30,
+    audit_rank=30,
+    pools=(INSTRUCTION_POOL, DESCRIBE_POOL),
+)

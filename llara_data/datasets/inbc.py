@@ -11,10 +11,22 @@ ablations (variants "no-history" and "single-step").
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
+from functools import partial
 
-from llara_data.datasets.bc import PolicyState, build_query, generate_bc, name_reference, option_variant, text_action
+from llara_data.datasets.bc import (
+    NO_HISTORY,
+    SINGLE_STEP,
+    PolicyState,
+    action_text,
+    build_query,
+    check_plan,
+    generate_bc,
+    name_reference,
+    option_variant,
+)
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.text.templates import Templates
 
 NAME = "inbc"
@@ -28,7 +40,7 @@ def instruction(templates: Templates | None = None) -> str:
 
 def query(state: PolicyState, instruction: str, history: bool = True) -> str:
     """The inbc query for `state` (the text after the image token)."""
-    return build_query(state, name_reference, text_action, instruction, history)
+    return build_query(state, name_reference, action_text, instruction, history)
 
 
 def generate_steps(
@@ -46,7 +58,7 @@ def generate_steps(
         ctx,
         dataset,
         lambda state, text: query_of(state, text or "", history),
-        text_action,
+        action_text,
         INSTRUCTION_POOL,
         option_variant(history, multi_step),
         multi_step,
@@ -56,3 +68,17 @@ def generate_steps(
 def generate(episodes: Iterable[EpisodeTables], ctx: Context, history: bool = True, multi_step: bool = True) -> Iterator[Row]:
     """One sample per action step of every episode."""
     return generate_steps(NAME, query, episodes, ctx, history, multi_step)
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check_plan,
+    summary="behaviour cloning: the task, objects by name, every remaining step as text",
+    role="main",
+    rank=10,
+    audit_rank=10,
+    pools=(INSTRUCTION_POOL,),
+    variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
+    evaluable=True,
+)

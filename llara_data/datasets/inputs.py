@@ -96,10 +96,12 @@ class ShardReader:
                 by_shard[split_name(f)[0]].append(f)
             self.files[name] = by_shard
 
+    def rows(self, name: str, part: str, columns: list[str] | None = None) -> list[Row]:
+        """One input table's rows of the shard (of `columns`, or all)."""
+        files = self.files[name].get(part, [])
+        parts = [storage.read_parquet(f, schema=SCHEMAS[name], columns=columns, partitioning=None) for f in files]
+        return pa.concat_tables(parts).to_pylist() if parts else []
+
     def episodes(self, part: str) -> list[EpisodeTables]:
         """The shard's episodes in episode-id order (none if it has no files)."""
-        tables = {}
-        for name in INPUT_TABLES:
-            parts = [storage.read_parquet(f, schema=SCHEMAS[name], partitioning=None) for f in self.files[name].get(part, [])]
-            tables[name] = pa.concat_tables(parts).to_pylist() if parts else []
-        return group_episodes(tables)
+        return group_episodes({name: self.rows(name, part) for name in INPUT_TABLES})

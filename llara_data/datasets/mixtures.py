@@ -24,7 +24,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from llara_data import storage
-from llara_data.datasets.registry import MAIN_DATASETS
+from llara_data.datasets import registry
 from llara_data.datasets.samples import TRAJECTORY
 from llara_data.ids import stable_seed
 from llara_data.warehouse.manifest import files_as_of
@@ -84,7 +84,7 @@ def mixtures(
     """`mixtures` rows (config, sample_id, dataset, run_id), one table per (main dataset,
     configuration) with the main samples first, then each auxiliary dataset's, each sorted."""
     ratios = ratios or {}
-    mains = {m: ids for m in MAIN_DATASETS if len(ids := _ids(index, m, MAIN_VARIANTS))}
+    mains = {m: ids for m in registry.MAIN_DATASETS if len(ids := _ids(index, m, MAIN_VARIANTS))}
     largest = max((len(ids) for ids in mains.values()), default=0)
     prefixes: dict[tuple[str, bool], np.ndarray] = {}
     for aux, trajectory_only in configs.values():

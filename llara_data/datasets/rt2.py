@@ -8,12 +8,15 @@ as dinbc does (the paper's D-RT-2; variant "d").
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
+from functools import partial
 
 from llara_data.datasets.bc import PolicyState, Reference, build_query, generate_bc, name_reference
 from llara_data.datasets.dinbc import box_reference
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
-from llara_data.text.rt2 import encode_table, tokens_text
+from llara_data.datasets.spec import Checker, DatasetSpec
+from llara_data.text.describe import Describer
+from llara_data.text.rt2 import encode_table, parse_steps, tokens_text
 
 NAME = "rt2"
 DESCRIBED = "d"
@@ -51,3 +54,33 @@ def generate_tokens(
 def generate(episodes: Iterable[EpisodeTables], ctx: Context, references: str = "names") -> Iterator[Row]:
     """One sample per action step of every episode."""
     return generate_tokens(episodes, ctx, NAME, tokens, lambda state: query(state, references), references)
+
+
+def check_tokens(encode: Callable[[Row], list[int]]) -> Checker:
+    """A checker for token answers: every remaining step's ids as `encode` writes its
+    actions row, and the `action_tokens` column the same ids."""
+
+    def check(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
+        t = row["step"]
+        steps = parse_steps(row["gpt"])
+        expected = [(k, encode(a)) for k, a in enumerate(ep.actions[t:], start=t + 1)]
+        problems = [] if steps == expected else [f"tokens {steps}, actions give {expected}"]
+        stored = row.get("action_tokens")
+        if stored is not None and list(stored) != [i for _, ids in expected for i in ids]:
+            problems.append("action_tokens column differs from the actions")
+        return problems
+
+    return check
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check_tokens(tokens),
+    summary="RT-2-style baseline: inbc's query, actions as token ids in the table frame",
+    role="baseline",
+    rank=100,
+    audit_rank=40,
+    variants={DESCRIBED: partial(generate, references="boxes")},
+    evaluable=True,
+)

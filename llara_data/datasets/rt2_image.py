@@ -5,11 +5,13 @@ written as token ids (the paper's D-inBC-RT-2 with `references="boxes"`)."""
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
+from functools import partial
 
 from llara_data.datasets.bc import PolicyState, build_query
 from llara_data.datasets.inputs import EpisodeTables, Row
-from llara_data.datasets.rt2 import REFERENCES, generate_tokens, writer
+from llara_data.datasets.rt2 import DESCRIBED, REFERENCES, check_tokens, generate_tokens, writer
 from llara_data.datasets.samples import Context
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.text.rt2 import encode_image
 
 NAME = "rt2_image"
@@ -28,3 +30,16 @@ def query(state: PolicyState, references: str = "names", history: bool = True) -
 def generate(episodes: Iterable[EpisodeTables], ctx: Context, references: str = "names") -> Iterator[Row]:
     """One sample per action step of every episode."""
     return generate_tokens(episodes, ctx, NAME, tokens, lambda state: query(state, references), references)
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check_tokens(tokens),
+    summary="rt2 with pick and place in front-image coordinates",
+    role="baseline",
+    rank=110,
+    audit_rank=50,
+    variants={DESCRIBED: partial(generate, references="boxes")},
+    evaluable=True,
+)

@@ -10,9 +10,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
+from llara_data.datasets.answers import same
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of, variant_of
+from llara_data.datasets.spec import DatasetSpec
+from llara_data.text.describe import Describer
 from llara_data.text.formats import obj, spatial
+from llara_data.text.parse import parse_spatial
 from llara_data.text.relations import spatial as relation
 
 NAME = "spa"
@@ -42,3 +46,29 @@ def generate(episodes: Iterable[EpisodeTables], ctx: Context) -> Iterator[Row]:
                 example = answers[other + (other >= i)]
                 query = template.format(ego=obj(ego["name"]), ref=obj(ref["name"]), example=example)
                 yield conversation(ctx, NAME, ep, frame, sid, query, answers[i], variant, template_id)
+
+
+def check(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
+    """Some ordered pair of the image's boxes with the answer's names has its relation."""
+    p = parse_spatial(row["gpt"])
+    boxes = ep.boxes_in(row["frame"])
+    for ego in (b for b in boxes if b["name"] == p.ego):
+        for ref in (b for b in boxes if b["name"] == p.ref and b is not ego):
+            r = relation(ego, ref)
+            if (r.horizontal, r.vertical) == (p.horizontal, p.vertical) and all(
+                same(x, y) for x, y in ((r.dx, p.dx), (r.dy, p.dy), (r.distance, p.distance))
+            ):
+                return []
+    return [f"no pair {p.ego!r}, {p.ref!r} in frame {row['frame']} has this relation"]
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check,
+    summary="the spatial relation of two objects in one image",
+    role="auxiliary",
+    rank=80,
+    audit_rank=100,
+    pools=(NAME,),
+)

@@ -4,7 +4,9 @@ Each task's episodes are taken in one seeded permutation of their sorted ids, an
 quota is dealt out one episode at a time, round-robin over the tasks in name order,
 skipping a task that has run out. So every task gets the same share (within one) unless
 it has fewer episodes, and a smaller subset is always contained in a larger one with the
-same seed (VIMA-0.8k in VIMA-8k in VIMA-80k).
+same seed (VIMA-0.8k in VIMA-8k in VIMA-80k). A run's `subset` ("0.8k", "8k", "80k")
+draws one over the solved episodes of its shards (`subset_by_part`), and generates from
+those alone.
 """
 
 from __future__ import annotations
@@ -14,9 +16,10 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from llara_data.datasets.inputs import ShardReader
 from llara_data.ids import stable_seed
 
-SUBSETS: dict[str, int] = {"vima-0.8k": 800, "vima-8k": 8_000, "vima-80k": 80_000}
+SUBSETS: dict[str, int] = {"0.8k": 800, "8k": 8_000, "80k": 80_000}  # VIMA-0.8k, VIMA-8k, VIMA-80k
 
 
 def quotas(sizes: dict[str, int], n: int) -> dict[str, int]:
@@ -50,3 +53,14 @@ def select_episodes(episodes: Iterable[tuple[str, str]], n: int | str, seed: int
         order = np.random.default_rng(stable_seed(seed, "subset", task)).permutation(len(ids))
         chosen.extend(ids[order[:count]])
     return sorted(chosen)
+
+
+def subset_by_part(reader: ShardReader, parts: Iterable[str], name: str, seed: int) -> dict[str, frozenset[str]]:
+    """Subset `name`'s episode ids, shard by shard, drawn over the solved episodes of all
+    of `parts` at once (only their episodes table is read)."""
+    solved: dict[str, list[tuple[str, str]]] = {}
+    for part in parts:
+        rows = reader.rows("episodes", part, ["episode_id", "task", "success"])
+        solved[part] = [(r["episode_id"], r["task"]) for r in rows if r["success"]]
+    chosen = set(select_episodes([e for episodes in solved.values() for e in episodes], name, seed))
+    return {part: frozenset(e for e, _ in episodes if e in chosen) for part, episodes in solved.items()}

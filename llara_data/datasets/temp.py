@@ -9,10 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
+from llara_data.datasets.answers import same
 from llara_data.datasets.dinbc import scene_of
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import TRAJECTORY, Context, conversation, sid_of
+from llara_data.datasets.spec import DatasetSpec
+from llara_data.text.describe import Describer
 from llara_data.text.formats import obj, temporal
+from llara_data.text.parse import parse_temporal
 from llara_data.text.relations import temporal as relation
 
 NAME = "temp"
@@ -45,3 +49,30 @@ def generate(episodes: Iterable[EpisodeTables], ctx: Context) -> Iterator[Row]:
                 example = answers[other + (other >= i)]
                 query = template.format(scene=scene, ego=obj(now[ego]["name"]), ref=obj(now[ref]["name"]), example=example)
                 yield conversation(ctx, NAME, ep, str(t), sid, query, answers[i], TRAJECTORY, template_id)
+
+
+def check(row: Row, ep: EpisodeTables, _describer: Describer) -> list[str]:
+    """Some ordered pair of objects seen at both steps with the answer's names has its change."""
+    p = parse_temporal(row["gpt"])
+    t = row["step"]
+    now = {b["object_id"]: b for b in ep.boxes_in(str(t))}
+    after = {b["object_id"]: b for b in ep.boxes_in(str(t + 1))}
+    ids = [i for i in now if i in after]
+    for ref in (i for i in ids if now[i]["name"] == p.ref):
+        for ego in (i for i in ids if now[i]["name"] == p.ego and i != ref):
+            r = relation(now[ref], now[ego], after[ref], after[ego])
+            if r.change == p.change and all(same(x, y) for x, y in ((r.ddx, p.ddx), (r.ddy, p.ddy), (r.ddistance, p.ddistance))):
+                return []
+    return [f"no pair {p.ref!r}, {p.ego!r} across frames {t} and {t + 1} has this change"]
+
+
+SPEC = DatasetSpec(
+    name=NAME,
+    generate=generate,
+    check=check,
+    summary="how the relation of two objects changed over one step",
+    role="auxiliary",
+    rank=90,
+    audit_rank=110,
+    pools=(NAME,),
+)

@@ -1,9 +1,10 @@
 """Importers: data from outside the simulator into the same MCAP + warehouse path.
 
-- `vima`: VIMA-Data episodes (folders or the dataset zip, read in place), loaded with a
-  restricted unpickler (`safe_pickle`) that never runs code from a pickle;
-- `coco`: images with COCO-format boxes (e.g. a detector's output) as one-frame episodes;
-- `coco_actions`: the rotation and put-on-top datasets built from those boxes.
+- `vima`: VIMA-Data episodes (folders or the dataset zip, read in place by `zip_archive`),
+  loaded with a restricted unpickler (`safe_pickle`) that never runs code from a pickle;
+- `coco`: images with COCO-format boxes (e.g. a detector's output) as one-frame episodes
+  (the rotation and put-on-top datasets built from those boxes are datasets of their own:
+  `llara_data.datasets.coco_rotation`, `coco_put_on_top`).
 
 An importer yields one result per input, an episode or a reject with its reason, and
 `record_results` writes the episodes as `<warehouse>/mcap/<task>/<episode_id>.mcap`.

@@ -1,7 +1,7 @@
 """Import images with boxes in COCO format (e.g. an open-vocabulary detector's output on
 real robot images) as one-frame episodes, so loc, det and the two real-world action
-datasets (`llara_data.importers.coco_actions`) come out of the usual annotate and generate
-stages.
+datasets (`llara_data.datasets.coco_rotation`, `coco_put_on_top`) come out of the usual
+annotate and generate stages.
 
 Each COCO image becomes an `Episode` with source "coco", task "coco", partition "train",
 seed = the COCO image id, `source_path` = the resolved image file, one observation with

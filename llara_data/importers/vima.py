@@ -33,17 +33,15 @@ each action moved is left to the annotator, which reads it from the masks.
 Episodes are found by their files (obs.pkl, action.pkl or trajectory.pkl; a folder with
 only some of them is found and rejected for the missing ones). A zip is never extracted:
 `find_vima_episodes` reads its index once, and each episode's members are then read in
-place at their offsets (stored or deflated, CRC-checked), so workers need no index.
+place at their offsets (stored or deflated, CRC-checked, by `zip_archive`), so workers
+need no index.
 """
 
 from __future__ import annotations
 
 import io
 import os
-import posixpath
-import struct
 import zipfile
-import zlib
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -57,6 +55,7 @@ from PIL import Image
 from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.importers.results import IMPORT_PARTITION, Imported, ImportResult, ImportSummary, Rejected, record_results
 from llara_data.importers.safe_pickle import UnsafePickleError, safe_loads
+from llara_data.importers.zip_archive import ZipEntry, ZipMemberError, list_members, read_member
 
 SOURCE = "vima"
 EPISODE_FILES = ("obs.pkl", "action.pkl", "trajectory.pkl")
@@ -90,13 +89,6 @@ class VimaFormatError(ValueError):
     """An episode that does not have VIMA-Data's layout; the message is the reject reason."""
 
 
-# Where a zip member's bytes are: offset of its local header, compressed size, compression
-# method and CRC-32, as the zip's central directory gives them.
-ZipEntry = tuple[int, int, int, int]
-LOCAL_HEADER = struct.Struct("<4s22sHH")  # signature, fixed fields, name length, extra length
-LOCAL_HEADER_SIGNATURE = b"PK\x03\x04"
-
-
 @dataclass(frozen=True, slots=True)
 class VimaSource:
     """Where one episode lives: a folder on disk, or members of a zip.
@@ -124,33 +116,10 @@ class VimaSource:
                 raise VimaFormatError(f"cannot read {name} ({type(exc).__name__}: {exc})") from None
         if name not in self.members:
             raise VimaFormatError(f"missing {name}")
-        return _read_member(self.zip_path, name, self.members[name])
-
-
-def _read_member(zip_path: str, name: str, entry: ZipEntry) -> bytes:
-    """One member's bytes, read in place: its local header, then its (deflated or stored)
-    data, checked against the CRC-32 of the central directory."""
-    offset, size, method, crc = entry
-    try:
-        with open(zip_path, "rb") as archive:
-            archive.seek(offset)
-            signature, _, name_length, extra_length = LOCAL_HEADER.unpack(archive.read(LOCAL_HEADER.size))
-            archive.seek(offset + LOCAL_HEADER.size + name_length + extra_length)
-            data = archive.read(size)
-    except (OSError, struct.error) as exc:
-        raise VimaFormatError(f"cannot read {name} from the zip ({type(exc).__name__}: {exc})") from None
-    if signature != LOCAL_HEADER_SIGNATURE or len(data) != size:
-        raise VimaFormatError(f"{name}: corrupt or truncated zip member")
-    if method == zipfile.ZIP_DEFLATED:
         try:
-            data = zlib.decompress(data, -zlib.MAX_WBITS)
-        except zlib.error as exc:
-            raise VimaFormatError(f"{name}: corrupt zip member ({exc})") from None
-    elif method != zipfile.ZIP_STORED:
-        raise VimaFormatError(f"{name}: zip compression method {method} is not supported (only stored and deflated)")
-    if zlib.crc32(data) != crc:
-        raise VimaFormatError(f"{name}: corrupt zip member (CRC mismatch)")
-    return data
+            return read_member(self.zip_path, name, self.members[name])
+        except ZipMemberError as exc:
+            raise VimaFormatError(str(exc)) from None
 
 
 def _source(
@@ -161,40 +130,26 @@ def _source(
     return VimaSource(task, source_path, folder, zip_path, members or {})
 
 
-def _entry_name(name: str) -> str | None:
-    """A zip entry's name as a clean relative path (`a/./b//c` is `a/b/c`, `a/../b` is `b`),
-    or None for one that would lie outside the archive (absolute, or `../` above its root)."""
-    name = name.replace("\\", "/")
-    if name.startswith("/") or (len(name) > 1 and name[1] == ":"):
-        return None
-    clean = posixpath.normpath(name)
-    return None if clean == ".." or clean.startswith("../") else clean.removeprefix("./")
-
-
 def _find_in_zip(path: Path) -> Iterator[VimaSource | Rejected]:
     try:
-        with zipfile.ZipFile(path) as archive:
-            infos = [i for i in archive.infolist() if not i.is_dir()]
+        listing = list_members(path)
     except (OSError, zipfile.BadZipFile) as exc:
         yield Rejected(str(path), f"cannot read the zip file ({type(exc).__name__}: {exc})")
         return
-    names = {i.filename: _entry_name(i.filename) for i in infos}
-    outside = [i.filename for i in infos if names[i.filename] is None]
+    outside = listing.outside
     escaping = sorted({n.rpartition("/")[0] for n in outside if n.rpartition("/")[2] in EPISODE_FILES})
     for folder in escaping:  # an episode folder, by its files, whose names would leave the archive
         yield Rejected(f"{path}/{folder}", f"zip entries {folder + '/'!r} lie outside the archive; not read")
     strays = [n for n in outside if not any(n.startswith(folder + "/") for folder in escaping)]
     if strays:
         yield Rejected(str(path), f"{len(strays)} zip entries lie outside the archive and were not read, e.g. {strays[0]!r}")
-    clean = [(i, names[i.filename]) for i in infos if names[i.filename] is not None]
-    folders = {name.rpartition("/")[0] for _, name in clean if name.rpartition("/")[2] in EPISODE_FILES}
+    folders = {name.rpartition("/")[0] for name in listing.members if name.rpartition("/")[2] in EPISODE_FILES}
     members: dict[str, dict[str, ZipEntry]] = defaultdict(dict)
-    for info, name in clean:
+    for name, entry in listing.members.items():
         parent = name
         while parent:  # the nearest episode folder above the file, if any
             parent = parent.rpartition("/")[0]
             if parent in folders:
-                entry = (info.header_offset, info.compress_size, info.compress_type, info.CRC)
                 members[parent][name[len(parent) + 1 :]] = entry
                 break
     if not folders and not outside:

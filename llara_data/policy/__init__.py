@@ -1,5 +1,5 @@
 """Closing the loop: turning what a policy writes back into actions for the simulator."""
 
-from llara_data.policy.text_action import action_text, text_action, through_text
+from llara_data.policy.text_action import action_from_text, action_text, through_text
 
-__all__ = ["action_text", "text_action", "through_text"]
+__all__ = ["action_from_text", "action_text", "through_text"]

@@ -20,7 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from llara_data import storage
-from llara_data.config import CORES, DEFAULT_WAREHOUSE, PARTITIONS, ConfigError
+from llara_data.config import CORES, DEFAULT_WAREHOUSE, ConfigError
+from llara_data.episode import PARTITIONS
 from llara_data.ids import stable_id
 from llara_data.policy.interface import Detector, Policy
 from llara_data.policy.loop import EVAL_SEED_OFFSET, EpisodeResult, LoopOptions, eval_seeds, run_episode

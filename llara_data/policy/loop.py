@@ -1,5 +1,6 @@
-"""The closed loop: reset a task, ask the policy at each step, act on its first action,
-until success, failure or the task's step limit.
+"""The closed loop: a policy as the acting step of the task layer's episode loop
+(`tasks.episode_loop`, which collection runs with the oracle): ask the policy at each step
+and act on its first action, until success, failure or the task's step limit.
 
 At each step the query is the dataset's training query for the live state (`datasets.bc`
 `PolicyState`, built here from the world as the tables would hold it): the current front
@@ -18,22 +19,20 @@ never meet the seeds training data is simulated from (0, 1, 2, ... by default).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from llara_data.annotate.rows import action_row
 from llara_data.datasets.bc import PolicyState
-from llara_data.episode import Action, Episode, Observation
+from llara_data.episode import Action, Episode
 from llara_data.ids import episode_id, stable_seed
-from llara_data.policy.act import Row, random_action
+from llara_data.policy.actions import Row, random_action
 from llara_data.policy.interface import Detector, OracleHook, OracleStep, Policy, PolicyError, Query
 from llara_data.policy.oracle import detected_boxes, oracle_boxes
 from llara_data.policy.prompting import PRIMITIVES, Dialect, action_prompts
-from llara_data.sim.primitives import execute
-from llara_data.sim.rollout import episode_rng, prompt_assets
-from llara_data.sim.world import World
-from llara_data.tasks import Task, TaskState, make_task
+from llara_data.tasks import TaskState
+from llara_data.tasks.episode_loop import Actor, Rollout, Turn, roll_out
 from llara_data.text.parse import ParseError
 from llara_data.text.templates import Templates
 
@@ -101,12 +100,12 @@ def object_rows(state: TaskState) -> dict[int, Row]:
     }
 
 
-def _oracle_hook(world: World, runner: Task, state: TaskState, names: dict[int, str]) -> OracleHook:
+def _oracle_hook(run: Rollout, names: dict[int, str]) -> OracleHook:
     def hook() -> OracleStep | None:
-        action = runner.oracle(world, state)
+        action = run.runner.oracle(run.world, run.state)
         if action is None:
             return None
-        touched, _ = world.first_hit_below(action.pose0_position[0], action.pose0_position[1])
+        touched, _ = run.world.first_hit_below(action.pose0_position[0], action.pose0_position[1])
         return OracleStep(action, names.get(touched))
 
     return hook
@@ -132,6 +131,19 @@ def _read(
         return None, UNPARSED, str(exc)
 
 
+@dataclass(frozen=True)
+class _Asked:
+    """One step's query and answer, and what became of the answer, before the loop has
+    carried the action out."""
+
+    query: str
+    answer: str
+    outcome: str
+    error: str | None
+    action_prompt_id: int | None
+    seconds: float
+
+
 def run_episode(
     policy: Policy,
     dialect: Dialect,
@@ -148,69 +160,49 @@ def run_episode(
     policy cannot answer at all.
     """
     start = time.perf_counter()
-    runner = make_task(task)
-    if partition not in runner.levels:
-        raise ValueError(f"task {task} exists in {', '.join(runner.levels)}, not in {partition}")
     pool = action_prompts(templates) if options.action_prompt is not None else ()
     noise = np.random.default_rng(stable_seed("eval", task, partition, seed))  # drops and random actions
     eid = episode_id("sim", task, partition, seed)
-    with World() as world:
-        state = runner.reset(world, episode_rng(task, partition, seed), partition)
-        assets = prompt_assets(world, state)
-        objects = object_rows(state)
+    asked: list[_Asked] = []
+
+    def ask(run: Rollout) -> Actor:
+        objects = object_rows(run.state)
         names = {oid: row["name"] for oid, row in objects.items()}
         references = {}
-        if dialect.describe == "boxes":
-            references = detected_boxes(detector, assets) if detector else oracle_boxes(assets, names, options.box_convention)
-        asset_rows = {n: {"name": n, "kind": a.kind, "object_ids": sorted(a.object_ids)} for n, a in assets.items()}
-        hook = _oracle_hook(world, runner, state, names) if getattr(policy, "uses_oracle", False) else None
-        prompt = state.prompt or runner.prompt_template
-        observation = world.observe()
-        observations: list[Observation] = [observation]
-        actions, history, trace = [], [], []
-        success, failure = runner.success(world, state), None
-        while not success and failure is None and len(trace) < runner.max_steps:
-            k = len(trace)
-            policy_state = PolicyState(prompt, objects, asset_rows, references, list(history), eid)
+        if dialect.describe == "boxes" and detector:
+            references = detected_boxes(detector, run.assets)
+        elif dialect.describe == "boxes":
+            references = oracle_boxes(run.assets, names, options.box_convention)
+        asset_rows = {n: {"name": n, "kind": a.kind, "object_ids": sorted(a.object_ids)} for n, a in run.assets.items()}
+        hook = _oracle_hook(run, names) if getattr(policy, "uses_oracle", False) else None
+
+        def act(k: int) -> Turn:
+            history = [action_row(a) for a in run.actions]
+            policy_state = PolicyState(run.prompt, objects, asset_rows, references, history, eid)
             prompt_id, prompt_text = _action_prompt(options.action_prompt, pool, task, partition, seed, k)
             text = dialect.query(policy_state, prompt_text)
-            query = Query(text, observation.views["front"].rgb, dialect.dataset, task, partition, seed, k, hook)
-            asked = time.perf_counter()
+            image = run.observations[-1].views["front"].rgb
+            query = Query(text, image, dialect.dataset, task, partition, seed, k, hook)
+            before = time.perf_counter()
             answer = policy.answer(query)
-            seconds = time.perf_counter() - asked
+            seconds = time.perf_counter() - before
             if not isinstance(answer, str):
                 raise PolicyError(f"the policy answered {type(answer).__name__}, not text")
-            action, outcome, error = _read(dialect, answer, k, runner.end_effector, options, noise)
-            row = None
-            if action is not None:
-                if noise.random() < options.drop_prob:
-                    outcome = DROPPED
-                else:
-                    action = replace(action, moved_object_id=execute(world, action))
-                    observation = world.observe()
-                row = action_row(action)
-                history.append(row)
-                actions.append(action)
-            trace.append(StepRecord(k, text, answer, outcome, error, row, prompt_id, seconds))
-            if options.record:
-                observations.append(observation)
-            success = runner.success(world, state)
-            failure = None if success else runner.failure(world, state)
-    result = EpisodeResult(task, partition, seed, eid, success, failure, runner.max_steps, trace)
+            action, outcome, error = _read(dialect, answer, k, run.runner.end_effector, options, noise)
+            if action is not None and noise.random() < options.drop_prob:
+                outcome = DROPPED
+            asked.append(_Asked(text, answer, outcome, error, prompt_id, seconds))
+            return Turn(action, carried_out=outcome != DROPPED)
+
+        return act
+
+    run = roll_out(task, partition, seed, ask)
+    trace = [
+        StepRecord(k, a.query, a.answer, a.outcome, a.error, sent and action_row(sent), a.action_prompt_id, a.seconds)
+        for k, (a, sent) in enumerate(zip(asked, run.sent, strict=True))
+    ]
+    result = EpisodeResult(task, partition, seed, eid, run.success, run.failure, run.runner.max_steps, trace)
     if options.record:
-        result.episode = Episode(
-            source="sim",
-            task=task,
-            partition=partition,
-            seed=seed,
-            prompt=prompt,
-            objects=state.objects,
-            prompt_assets=assets,
-            observations=observations,
-            actions=actions,
-            success=success,
-            end_effector=runner.end_effector,
-        )
+        result.episode = run.episode()
     result.seconds = time.perf_counter() - start
     return result
-

@@ -16,7 +16,7 @@ from dataclasses import asdict
 from llara_data.annotate.boxes import boxes_from_mask
 from llara_data.annotate.rows import action_row
 from llara_data.episode import PromptAsset
-from llara_data.policy.act import Row
+from llara_data.policy.actions import Row
 from llara_data.policy.interface import Detector, PolicyError, Query
 from llara_data.policy.prompting import answer_step
 

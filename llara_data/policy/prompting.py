@@ -18,22 +18,22 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from llara_data.datasets import bc, dinbc, inbc, rt2, rt2_image
+from llara_data.datasets import bc, dinbc, inbc, registry, rt2, rt2_image
 from llara_data.episode import Action
-from llara_data.policy.act import Row, clip_to_image, image_action, table_action
-from llara_data.policy.text_action import text_action
+from llara_data.policy.actions import Row, clip_to_image, image_action, table_action
+from llara_data.policy.text_action import action_from_text
 from llara_data.text.formats import step
 from llara_data.text.parse import ParseError
 from llara_data.text.rt2 import decode, decode_table, parse_steps
 from llara_data.text.templates import Templates
 
-DATASETS = ("inbc", "dinbc", "rt2", "rt2_image")
+DATASETS = registry.eval_datasets()
 DESCRIPTIONS = ("names", "boxes")  # how reference images are written: object names, or boxes
 ACTION_PROMPT_POOL = "action_prompt"
 PRIMITIVES = {"suction": "pick_place", "spatula": "push"}  # end effector -> primitive
 WRITERS: dict[str, bc.ActionWriter] = {
-    "inbc": bc.text_action,
-    "dinbc": bc.text_action,
+    "inbc": bc.action_text,
+    "dinbc": bc.action_text,
     "rt2": rt2.writer(rt2.tokens),
     "rt2_image": rt2.writer(rt2_image.tokens),
 }
@@ -60,7 +60,7 @@ def answer_step(dataset: str, row: Row, name: str | None, k: int) -> str:
 
 
 def _read_text(text: str, step_index: int, primitive: str) -> Action:
-    return replace(text_action(text, step_index), primitive=primitive)
+    return replace(action_from_text(text, step_index), primitive=primitive)
 
 
 def _first_tokens(text: str) -> list[int]:

@@ -20,7 +20,7 @@ from llara_data.annotate.rows import frame_ref
 from llara_data.audit.recording import AuditEpisode, write_audit
 from llara_data.datasets.samples import human
 from llara_data.episode import VIEWS, Episode
-from llara_data.policy.act import Row
+from llara_data.policy.actions import Row
 from llara_data.policy.loop import DROPPED, RANDOM, UNPARSED, EpisodeResult
 
 RECORDING_DATASET = "eval"  # the conversations tab of the recording

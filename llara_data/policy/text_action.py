@@ -16,6 +16,7 @@ import math
 
 from llara_data.episode import Action
 from llara_data.sim.poses import IDENTITY, yaw_quaternion
+from llara_data.tasks.episode_loop import oracle, roll_out
 from llara_data.text.coordinates import clockwise_degrees, front_norm_to_table, table_to_front_norm
 from llara_data.text.formats import action as format_action
 from llara_data.text.parse import parse_action
@@ -32,7 +33,7 @@ def action_text(action: Action, name: str | None = None) -> str:
     )
 
 
-def text_action(text: str, step: int = 0) -> Action:
+def action_from_text(text: str, step: int = 0) -> Action:
     """The first action in `text` as an Action to execute; raises `ParseError` when the
     text holds none.
 
@@ -53,29 +54,11 @@ def text_action(text: str, step: int = 0) -> Action:
 
 def through_text(action: Action, name: str | None = None) -> Action:
     """`action` as a text policy would act it out: written as LLaRA text and read back."""
-    return text_action(action_text(action, name), action.step)
+    return action_from_text(action_text(action, name), action.step)
 
 
 def solved_through_text(task: str, seed: int, partition: str) -> bool:
     """Whether the oracle still solves an episode when each of its actions is acted out as
-    a text policy would give it (`through_text`): the same reset, step limit and checks as
-    `simulate_episode`. This is the check that image-coordinate text is a sufficient
-    action space for the task."""
-    from llara_data.sim.primitives import execute
-    from llara_data.sim.rollout import episode_rng
-    from llara_data.sim.world import World
-    from llara_data.tasks import make_task
-
-    runner = make_task(task)
-    with World() as world:
-        state = runner.reset(world, episode_rng(task, partition, seed), partition)
-        success, failure, steps = runner.success(world, state), None, 0
-        while not success and failure is None and steps < runner.max_steps:
-            action = runner.oracle(world, state)
-            if action is None:
-                break
-            execute(world, through_text(action))
-            steps += 1
-            success = runner.success(world, state)
-            failure = None if success else runner.failure(world, state)
-    return success
+    a text policy would give it (`through_text`), in the loop `simulate_episode` runs. This
+    is the check that image-coordinate text is a sufficient action space for the task."""
+    return roll_out(task, partition, seed, oracle(through_text), observe=False, prompt_images=False).success

@@ -1,7 +1,8 @@
 """The simulated tabletop: a VIMA-Bench look-alike in pybullet, every asset made at run time.
 
-`llara_data.sim.rollout.simulate_episode(task, seed, partition)` turns a task name and a
-seed into an Episode, byte for byte the same every time. What task authors use:
+The world, physics and rendering layer: it knows no task. `llara_data.tasks` builds
+episodes on it (`tasks.episode_loop.simulate_episode(task, seed, partition)` turns a task
+name and a seed into an Episode, byte for byte the same every time). What task authors use:
 
 - `shapes`: the shape registry by VIMA's names (`SHAPES`, `get_shape`,
   `shapes_of_kind(DRAGGED | BASE | PROP)`), each with its symmetry, profile and size.
@@ -13,11 +14,11 @@ seed into an Episode, byte for byte the same every time. What task authors use:
 - `primitives`: the suction `pick_place` and the spatula `push`, and `execute(world,
   action)` for an `episode.Action`.
 - `prompt_assets.Studio`: prompt images of one object alone or of a scene, with the
-  episode's segmentation ids (the rollout makes them from a task's `TaskState`).
+  episode's segmentation ids (`tasks.episode_loop` makes them from a task's `TaskState`).
 - `poses`: yaw <-> quaternion, angle wrapping, yaw error under a shape's symmetry.
 - `cameras`: VIMA's front and top cameras and the table-to-pixel mappings.
 
 Behind them: `meshes` and `outlines` (geometry), `patterns` (texture images),
 `rendering` (TinyRenderer over a cached backdrop), `workspace` (table and ground),
-`bullet` (the pybullet client and its pool), `contact_sheet` (a picture of it all).
+`bullet` (the pybullet client and its pool); `audit.contact_sheet` draws a picture of it all.
 """

@@ -71,12 +71,14 @@ def render(client: BulletClient, view: str, segmentation: dict[int, int], backdr
         raise ValueError(f"unknown view {view!r}; known: {', '.join(CAMERAS)}")
     back = backdrop(view, backdrop_name)
     drawn, bodies = _raw(client, CAMERAS[view])
-    rgb = back.rgb.copy()
-    np.copyto(rgb, drawn, where=(bodies >= 0)[..., None])
-    lut = np.full(max(max(segmentation, default=0), int(bodies.max())) + 2, -1, dtype=np.int16)
+    rgb, segm = back.rgb.copy(), back.segm.copy()
+    rows, cols = np.nonzero(bodies >= 0)  # objects cover a few percent of the frame: work on those pixels
+    hit = bodies[rows, cols]
+    rgb[rows, cols] = drawn[rows, cols]
+    lut = np.full(max(max(segmentation, default=0), int(hit.max(initial=0))) + 1, -1, dtype=np.int16)
     for body, oid in segmentation.items():
-        lut[body + 1] = oid
-    ids = lut[bodies + 1]  # pixel body -1 (nothing drawn) reads lut[0], which stays -1
-    segm = back.segm.copy()
-    np.copyto(segm, ids, where=ids >= 0, casting="unsafe")
+        lut[body] = oid
+    ids = lut[hit]
+    known = ids >= 0
+    segm[rows[known], cols[known]] = ids[known]
     return View(rgb=rgb, segm=segm)

@@ -86,6 +86,8 @@ class World:
         self._segmentation: dict[int, int] = {}
         self._objects: dict[int, PlacedObject] = {}
         self._next_id = FIRST_OBJECT_ID
+        self._edits = 0  # objects added or removed, client handed out: what a pose snapshot cannot tell
+        self._last_frames: dict[tuple[str, str], tuple[tuple, View]] = {}
         self.backdrop = rendering.WORKSPACE if with_table else rendering.BLANK
         if with_table:
             self._segmentation.update(add_floor(self._client))
@@ -104,7 +106,9 @@ class World:
 
     @property
     def client(self) -> BulletClient:
-        """The pybullet client, for primitives that need calls the world does not wrap."""
+        """The pybullet client, for primitives that need calls the world does not wrap (which
+        may change anything, so the last frames no longer count)."""
+        self._edits += 1
         return self._client
 
     @property
@@ -148,6 +152,7 @@ class World:
             c.changeVisualShape(body, -1, rgbaColor=look.rgba, textureUniqueId=self._texture_id(look.name))
         self._segmentation[body] = oid
         self._objects[oid] = PlacedObject(oid, body, spec, look)
+        self._edits += 1
         self._next_id = max(self._next_id, oid + 1)
         return oid
 
@@ -156,6 +161,7 @@ class World:
         placed = self._objects.pop(object_id)
         del self._segmentation[placed.body]
         self._client.removeBody(placed.body)
+        self._edits += 1
 
     def _texture_id(self, name: str) -> int:
         c = self._client
@@ -294,9 +300,20 @@ class World:
         """RGB and instance segmentation of one camera, ids as in the Episode.
 
         `backdrop` defaults to the world's (`rendering.WORKSPACE` with a table, else
-        `rendering.BLANK`).
+        `rendering.BLANK`). A frame asked for again while nothing changed (the oracle looks
+        at the top view right after an observation did) is the last one, copied.
         """
-        return rendering.render(self._client, view, self._segmentation, backdrop or self.backdrop)
+        name = backdrop or self.backdrop
+        c = self._client
+        bodies = tuple(c.getBodyUniqueId(index) for index in range(c.getNumBodies()))
+        state = (self._edits, bodies, tuple(c.getBasePositionAndOrientation(body) for body in bodies))
+        last = self._last_frames.get((view, name))
+        if last is None or last[0] != state:
+            frame = rendering.render(c, view, self._segmentation, name)
+            last = state, View(rgb=frame.rgb.copy(), segm=frame.segm.copy())
+            self._last_frames[(view, name)] = last
+            return frame
+        return View(rgb=last[1].rgb.copy(), segm=last[1].segm.copy())
 
     def observe(self) -> Observation:
         """Both views and every object's pose, now."""

@@ -3,7 +3,7 @@ as one Rerun recording.
 
 `audit_warehouse` is the whole stage: it reads the warehouse tables (episodes, boxes, actions,
 conversations) and each chosen episode's MCAP, and writes the `.rrd`. The run flow calls it
-on the run's own episodes; `llara-data audit` (`llara_data.audit.cli`) on any of them.
+on the run's own episodes; `llara-data audit` (`llara_data.cli.audit`) on any of them.
 """
 
 from __future__ import annotations

@@ -18,13 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from llara_data import storage
-from llara_data.config import RunConfig, Shard, shards_of
+from llara_data.config import SHARD_SIZE, RunConfig, Shard, shards_of
 from llara_data.ids import episode_id
 from llara_data.record.mcap_reader import McapEpisodeError, read_episode_meta
 from llara_data.record.mcap_writer import write_episode
-from llara_data.sim.rollout import simulate_episode
 from llara_data.stages.units import episode_code, episode_recorded
 from llara_data.tasks import TASKS
+from llara_data.tasks.episode_loop import simulate_episode
 from llara_data.warehouse.layout import mcap_path
 
 MAX_ATTEMPTS_FACTOR = 4  # give up on a task after this many seeds per episode asked for
@@ -117,6 +117,26 @@ class Collection:
                 )
             shards += shards_of(task, self.config.partition, range(start, min(limit, start + missing)))
         return shards
+
+    def settled(self, task: str) -> list[tuple[Shard, list[str]]]:
+        """The task's shards whose kept attempts can no longer change, with their MCAP paths,
+        so they can be annotated while collection goes on. Seeds are tried upwards from the
+        configured one; once every seed up to p has been tried, the kept seeds below p are
+        final (if they hold N solved ones, later seeds are not kept; if not, they all are),
+        so a shard is settled when its seed range ends at or below p, or when the seeds
+        below p already hold the task's N solved episodes."""
+        tried, seed, solved, kept = self.attempts[task], self.config.seed, 0, []
+        while seed in tried and solved < self.config.episodes_per_task:
+            kept.append(tried[seed])
+            solved += tried[seed].success
+            seed += 1
+        done = solved >= self.config.episodes_per_task
+        paths = {a.seed: a.path for a in kept}
+        return [
+            (s, [paths[k] for k in s.seeds])
+            for s in shards_of(task, self.config.partition, paths)
+            if done or (s.index + 1) * SHARD_SIZE <= seed
+        ]
 
     def shards(self) -> list[tuple[Shard, list[str]]]:
         """The kept attempts grouped into shards, with their MCAP paths, for annotation."""

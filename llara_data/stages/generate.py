@@ -1,9 +1,11 @@
-"""Generate: datasets over the run's shards, from the warehouse tables alone.
+"""Generate: one dataset (or `dataset:variant` option set) over the run's shards, from the
+warehouse tables alone, shard by shard, so memory is one shard's whatever the number of
+episodes. The flow runs one `generate_unit` per dataset.
 
-`generate_dataset` is one dataset (one flow task per dataset); `generate_datasets` is
-several in one pass, reading each shard's tables once for all of them, which is what makes
-generating every dataset fast (reading a shard costs more than most datasets' samples).
-Either way memory is one shard's, whatever the number of episodes.
+With a subset (`datasets.subsets`, e.g. "8k") only the subset's episodes feed the
+datasets. The subset is drawn over every shard of the run at once, from the run seed, so
+it is the same whatever the number of workers, and each shard's key holds the subset's
+episodes in that shard: changing the subset regenerates exactly the shards it changes.
 """
 
 from __future__ import annotations
@@ -11,60 +13,20 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from llara_data.datasets import registry
 from llara_data.datasets.inputs import ShardReader
-from llara_data.datasets.registry import GENERATORS, part_name
 from llara_data.datasets.samples import Context
+from llara_data.datasets.subsets import subset_by_part
 from llara_data.stages.units import Work, content_key, dataset_code
 from llara_data.text.templates import Templates
 from llara_data.warehouse.manifest import load_units
 from llara_data.warehouse.parquet import write_rows
 
 
-def generate_datasets(
-    names: Sequence[str],
-    warehouse: str | Path,
-    parts: list[str],
-    seed: int,
-    run_id: str,
-    templates_dir: str | None,
-    attempt: str | None = None,
-) -> dict[str, int]:
-    """Samples written per generator name, one `conversations` part file per shard and
-    name, from the rows the same attempt annotated."""
-    ctx = Context(seed, run_id, Templates(Path(templates_dir) if templates_dir else None))
-    reader = ShardReader(warehouse, attempt)
-    totals = dict.fromkeys(names, 0)
-    for part in parts:
-        episodes = [e for e in reader.episodes(part) if e.episode["success"]]  # only solved episodes teach
-        for name in names:
-            rows = list(GENERATORS[name](episodes, ctx))
-            if rows:
-                write_rows(warehouse, "conversations", rows, part_name(name, part), attempt)
-            totals[name] += len(rows)
-    return totals
-
-
-def generate_dataset(
-    dataset: str,
-    warehouse: str | Path,
-    parts: list[str],
-    seed: int,
-    run_id: str,
-    templates_dir: str | None,
-    attempt: str | None = None,
-) -> int:
-    """Samples written for one dataset (or `dataset:variant` option set)."""
-    return generate_datasets([dataset], warehouse, parts, seed, run_id, templates_dir, attempt)[dataset]
-
-
-def generator_module(dataset: str) -> str:
-    """The module that defines a dataset's generator (`rt2:d` -> llara_data.datasets.rt2)."""
-    generator = GENERATORS[dataset]
-    return getattr(generator, "func", generator).__module__
-
-
-def _pools_digest(templates: Templates, names: Sequence[str]) -> str:
-    return content_key("pools", "", *((n, templates.pool(n).templates) for n in sorted(names)))
+def _key(inputs: tuple[object, ...], templates: Templates, pools: Sequence[str], selection: tuple[object, ...]) -> str:
+    """A shard's key: (code, dataset, seed, annotation key), the pools' content, the subset's episodes."""
+    digest = content_key("pools", "", *((n, templates.pool(n).templates) for n in sorted(pools)))
+    return content_key("generate", *inputs, digest, *selection)
 
 
 def generate_unit(
@@ -74,34 +36,41 @@ def generate_unit(
     seed: int,
     run_id: str,
     templates_dir: str | None,
-    attempt: str,
+    attempt: str | None = None,
+    subset: str | None = None,
 ) -> tuple[int, Work]:
-    """`generate_dataset` shard by shard, skipping each shard whose annotation, seed, the
-    dataset's code (`dataset_code`) and template pools (the ones the dataset used last
-    time) are unchanged; returns the samples it holds and the units for the next run."""
-    code = dataset_code(generator_module(dataset))
+    """Write one dataset's `conversations` part file per shard (`annotate_keys`: shard ->
+    its annotation's key) from the solved episodes the same attempt annotated, skipping
+    each shard whose annotation, seed, subset episodes, the dataset's code
+    (`dataset_code`) and template pools (the ones the dataset used last time) are
+    unchanged; returns the samples it holds and the units for the next run."""
+    spec = registry.spec(dataset)
+    code = dataset_code(spec.module)
+    generate = registry.generator(dataset)
     templates = Templates(Path(templates_dir) if templates_dir else None)
     ctx = Context(seed, run_id, templates)
     reader = ShardReader(warehouse, attempt)
+    chosen = subset_by_part(reader, annotate_keys, subset, seed) if subset else None
     previous = load_units(warehouse)
     samples, work = 0, Work()
     for part, upstream in annotate_keys.items():
         name = f"generate/{dataset}/{part}"
+        inputs = (code, dataset, seed, upstream)
+        selection = () if chosen is None else ("subset", *sorted(chosen[part]))  # no subset: keys as before subsets
         before = previous.get(name)
-        if before is not None:
-            key = content_key("generate", code, dataset, seed, upstream, _pools_digest(templates, before["pools"]))
-            if before["key"] == key:
-                samples += before["samples"]
-                work.skipped += 1
-                work.units[name] = before
-                continue
-        episodes = [e for e in reader.episodes(part) if e.episode["success"]]
-        rows = list(GENERATORS[dataset](episodes, ctx))
-        if rows:
-            write_rows(warehouse, "conversations", rows, part_name(dataset, part), attempt)
+        if before is not None and before["key"] == _key(inputs, templates, before["pools"], selection):
+            samples += before["samples"]
+            work.skipped += 1
+            work.units[name] = before
+            continue
+        episodes = [e for e in reader.episodes(part) if e.episode["success"]]  # only solved episodes teach
+        if chosen is not None:
+            episodes = [e for e in episodes if e.episode["episode_id"] in chosen[part]]
+        rows = list(generate(episodes, ctx))
+        if rows or (before is not None and before["samples"]):  # no rows now: an empty file replaces the old ones
+            write_rows(warehouse, "conversations", rows, registry.part_name(dataset, part), attempt, (spec.name,))
         pools = templates.loaded()  # this dataset's pools: the Templates object is its own
-        key = content_key("generate", code, dataset, seed, upstream, _pools_digest(templates, pools))
-        work.units[name] = {"key": key, "code": code, "pools": pools, "samples": len(rows)}
+        work.units[name] = {"key": _key(inputs, templates, pools, selection), "code": code, "pools": pools, "samples": len(rows)}
         work.done += 1
         samples += len(rows)
     return samples, work

@@ -51,9 +51,9 @@ def content_key(kind: str, code: str, *parts: object) -> str:
 
 
 def episode_code(task_module: str) -> str:
-    """Digest of the code that makes one task's episodes: the simulator (`sim.rollout` and
+    """Digest of the code that makes one task's episodes: the episode loop (`tasks.episode_loop` and
     what it imports), the task's own module and what it imports, and the MCAP writer."""
-    return source_digest(("llara_data.sim.rollout", "llara_data.record.mcap_writer", task_module), data=RECORD_DATA)
+    return source_digest(("llara_data.tasks.episode_loop", "llara_data.record.mcap_writer", task_module), data=RECORD_DATA)
 
 
 def episode_recorded(code: str, task: str, partition: str, seed: int) -> dict[str, str]:

@@ -1,5 +1,6 @@
 """VIMA-style tasks by name: every module in this package that defines `TASK`, a `Task`
-subclass, is registered, so adding a task is adding one module."""
+subclass, is registered, so adding a task is adding one module. `episode_loop` runs an
+episode of one (it looks tasks up here, so discovery leaves it out)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pkgutil
 
 from llara_data.tasks.base import PARTITIONS, Task, TaskState
 
-_NOT_TASKS = {"base"}
+_NOT_TASKS = {"base", "episode_loop"}
 
 
 def _discover() -> dict[str, type[Task]]:

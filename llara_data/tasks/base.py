@@ -9,8 +9,9 @@ Writing a task: subclass `Task`; in `reset`, draw shapes (`sim.shapes`) and text
 `World.add_object`, and fill the `TaskState`: `placeholders` for prompt images of one
 object, `scenes` for prompt images of several objects at given poses (e.g. the goal of
 rearrange). The oracle returns `Action`s (`"pick_place"` or `"push"`, see
-`sim.primitives`), picking with `sample_pick_point` as VIMA's oracle does; the rollout
-acts them out and renders the prompt images.
+`sim.primitives`), picking with `sample_pick_point` as VIMA's oracle does (`move_to`
+builds the usual pick_place; kitting tasks drag `KIT_SHAPES`); `episode_loop` acts them
+out and renders the prompt images.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import ClassVar, TypeVar
 
 import numpy as np
 
-from llara_data.episode import Action, ObjectInfo
+from llara_data.episode import PARTITIONS, Action, ObjectInfo
 from llara_data.sim.cameras import TOP
 from llara_data.sim.poses import IDENTITY, Pose, yaw_quaternion
 from llara_data.sim.shapes import DRAGGED, get_shape, shapes_of_kind
@@ -47,8 +48,6 @@ __all__ = [
     "prompt_object",
     "sample_pick_point",
 ]
-
-PARTITIONS = ("L1", "L2", "L3", "L4")
 
 T = TypeVar("T")
 
@@ -173,7 +172,7 @@ def place_objects(
 
 def prompt_object(world: World, state: TaskState, shape: str, texture: str) -> int:
     """An object only the prompt shows (a demonstration): it gets an id of its own and an
-    ObjectInfo with role "prompt", but no place in the world; `rollout.prompt_assets`
+    ObjectInfo with role "prompt", but no place in the world; `episode_loop.prompt_assets`
     renders it from its ObjectInfo."""
     oid = world.add_object(shape, texture, TABLE_CENTRE)  # reserves the id, then leaves
     world.remove_object(oid)

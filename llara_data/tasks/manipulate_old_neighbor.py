@@ -21,9 +21,10 @@ from typing import ClassVar
 import numpy as np
 
 from llara_data.episode import Action, ObjectInfo
-from llara_data.sim.shapes import BASE, DRAGGED, shapes_of_kind
+from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
+    KIT_SHAPES,
     Task,
     TaskState,
     choose,
@@ -58,9 +59,7 @@ class ManipulateOldNeighbor(Task):
     )
     max_steps: ClassVar[int] = 4
     base_shapes: ClassVar[tuple[str, ...]] = ("pan", "bowl", "frame", "square", "container", "pallet")
-    dragged_shapes: ClassVar[tuple[str, ...]] = tuple(
-        s for s in shapes_of_kind(DRAGGED) if s not in ("shorter block", "small block")
-    )
+    dragged_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
     success_radius: ClassVar[float] = 0.1
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> NeighborState:

@@ -19,9 +19,10 @@ from typing import ClassVar
 import numpy as np
 
 from llara_data.episode import Action, ObjectInfo
-from llara_data.sim.shapes import BASE, DRAGGED, shapes_of_kind
+from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
+    KIT_SHAPES,
     Task,
     TaskState,
     choose,
@@ -55,9 +56,7 @@ class PickInOrderThenRestore(Task):
     )
     max_steps: ClassVar[int] = TARGETS + 1 + 2
     base_shapes: ClassVar[tuple[str, ...]] = ("bowl", "frame", "square", "container", "pallet")
-    dragged_shapes: ClassVar[tuple[str, ...]] = tuple(
-        s for s in shapes_of_kind(DRAGGED) if s not in ("block", "shorter block", "small block")
-    )
+    dragged_shapes: ClassVar[tuple[str, ...]] = tuple(s for s in KIT_SHAPES if s != "block")
     position_tolerance: ClassVar[float] = 0.05
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> OrderState:

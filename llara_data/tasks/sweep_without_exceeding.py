@@ -7,7 +7,7 @@ drawn from 0.10 to 0.16 m (VIMA puts the line at 25-60 % of the bounds' length f
 closed side). A swept block breaks the constraint when any point of it touches the line
 or lies past it. The blocks start in front of the opening, each in a lane of its own, so
 that every block goes straight in and is stopped short of the line; shared parts (layout,
-planner, checks, {det}) are in `_sweep`.
+planner, checks, {det}) are in `sweep_base`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from llara_data.tasks._sweep import INSIDE, LINE_HALF, Box, SweepTask, line_at, polygon_overlaps
+from llara_data.tasks.sweep_base import SweepTask
+from llara_data.tasks.sweep_geometry import INSIDE, LINE_HALF, Box, line_at, polygon_overlaps
 
 ZONE_DEPTH = (0.10, 0.16)  # metres from the open side to the line
 FAR = 10.0  # metres: "past the line" reaches this far along the bounds' axis

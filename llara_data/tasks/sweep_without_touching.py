@@ -7,7 +7,7 @@ bounds are wide (0.30 m), so it is shifted sideways by 0.155-0.185 m: it covers 
 half the opening and leaves a lane beside its end. The zone is the whole inside of the
 bounds. A swept block breaks the constraint when any point of it touches the line, at
 rest or on its way. The blocks start in front of the line; the oracle pushes each one
-sideways into the lane if need be and then straight in (`_sweep` has the planner).
+sideways into the lane if need be and then straight in (`push_planner` plans it).
 """
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from llara_data.tasks._sweep import INSIDE, LINE_HALF, Box, SweepTask, line_at, polygon_overlaps
 from llara_data.tasks.base import NOVEL_TASK_LEVELS
+from llara_data.tasks.sweep_base import SweepTask
+from llara_data.tasks.sweep_geometry import INSIDE, LINE_HALF, Box, line_at, polygon_overlaps
 
 LINE_GAP = 0.003  # metres between the line and the bounds' open side
 LINE_SHIFT = (0.155, 0.185)  # metres sideways, to either side

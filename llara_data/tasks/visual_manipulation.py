@@ -13,17 +13,17 @@ from typing import ClassVar
 import numpy as np
 
 from llara_data.episode import Action
-from llara_data.sim.shapes import BASE, DRAGGED, shapes_of_kind
+from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
-    IDENTITY,
+    KIT_SHAPES,
     Task,
     TaskState,
     choose,
+    move_to,
     partition_shapes,
     partition_textures,
     place_objects,
-    sample_pick_point,
 )
 
 
@@ -34,9 +34,7 @@ class VisualManipulation(Task):
     prompt_template: ClassVar[str] = "Put the {dragged_obj} into the {base_obj}."
     max_steps: ClassVar[int] = 3
     base_shapes: ClassVar[tuple[str, ...]] = ("pan", "bowl", "frame", "square", "container", "pallet")
-    dragged_shapes: ClassVar[tuple[str, ...]] = tuple(
-        s for s in shapes_of_kind(DRAGGED) if s not in ("shorter block", "small block")
-    )
+    dragged_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
     success_radius: ClassVar[float] = 0.1  # metres, dragged centre to base centre in x, y
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> TaskState:
@@ -56,33 +54,9 @@ class VisualManipulation(Task):
         return state
 
     def oracle(self, world: World, state: TaskState) -> Action | None:
-        """Pick a random top point of the dragged object; place its centre on the base's.
-
-        pose1 is the base centre shifted by the pick point's offset from the object centre
-        (the cup holds the object there), at the height the cup will have once the object
-        rests on the base's floor.
-        """
-        dragged, base = state.placeholders["dragged_obj"], state.placeholders["base_obj"]
-        pick = sample_pick_point(world, dragged, state.rng)
-        if pick is None:
-            return None
-        centre = world.pose(dragged)[0]
-        target = world.pose(base)[0]
-        _, floor = world.first_hit_below(target[0], target[1])
-        cup_height = pick[2] - float(world.aabb(dragged)[0][2])
-        place = (
-            target[0] + pick[0] - centre[0],
-            target[1] + pick[1] - centre[1],
-            floor + cup_height,
-        )
-        return Action(
-            step=0,
-            primitive="pick_place",
-            pose0_position=pick,
-            pose0_rotation=IDENTITY,
-            pose1_position=place,
-            pose1_rotation=IDENTITY,
-        )
+        """Pick a random top point of the dragged object; place its centre on the base's."""
+        base = world.pose(state.placeholders["base_obj"])[0]
+        return move_to(world, state.placeholders["dragged_obj"], (base[0], base[1]), state.rng)
 
     def success(self, world: World, state: TaskState) -> bool:
         dragged = world.pose(state.placeholders["dragged_obj"])[0]

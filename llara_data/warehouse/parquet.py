@@ -31,13 +31,20 @@ def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int, durable: 
 
 
 def write_rows(
-    warehouse: str | Path, name: str, rows: Iterable[Mapping[str, Any]], part: str, attempt: str | None = None
+    warehouse: str | Path,
+    name: str,
+    rows: Iterable[Mapping[str, Any]],
+    part: str,
+    attempt: str | None = None,
+    empty_partition: tuple[str, ...] = (),
 ) -> list[str]:
     """Write a table's rows as `<warehouse>/<name>/[col=value/]part-<part>[.<attempt>].parquet`.
 
     Rows are split by the table's hive partition columns; `part` names the unit of work
     (by position, not content), so a later write of the same unit supersedes this one
     rather than adding duplicates. With `attempt`, the files wait for that run's commit.
+    No rows go to `empty_partition`'s directory (its partition values), so that an empty
+    unit supersedes the file it wrote before.
     """
     schema = with_hf_features(SCHEMAS[name])
     table = pa.Table.from_pylist(list(rows), schema=schema)
@@ -49,7 +56,7 @@ def write_rows(
             mask = pa.array([v == key for v in values])
             groups[key] = table.filter(mask)
     else:
-        groups[()] = table
+        groups[empty_partition if keys else ()] = table
     written = []
     root = storage.location(warehouse)
     for key, group in groups.items():

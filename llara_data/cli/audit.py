@@ -4,27 +4,19 @@
                      [--warehouse DIR] [--out FILE] [--spawn | --serve [--web-port P]
                      [--grpc-port P] [--bind ADDR]]
 
-Wired into `llara_data.cli` as a subcommand: `add_audit_arguments(subparser)` declares the
-flags and `cmd_audit(args)` runs it. A user's mistake prints one line on stderr and exits 2,
-like every other command.
+`add_audit_arguments(subparser)` declares the flags and `cmd_audit(args)` runs it. A user's
+mistake prints one line on stderr and exits 2, like every other command.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
-from typing import NoReturn
 
 from llara_data import storage
 from llara_data.audit.viewer import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_WEB_PORT
+from llara_data.cli.common import Command, fail, split_csv
 from llara_data.config import DEFAULT_WAREHOUSE
-
-USAGE_ERROR = 2
-
-
-def _names(text: str) -> list[str]:
-    return [t.strip() for t in text.split(",") if t.strip()]
 
 
 def _port(text: str) -> int:
@@ -45,12 +37,12 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         help="sample N episodes, seeded and spread over tasks and partitions (default 3, or 0 with --episode)",
     )  # fmt: skip
     parser.add_argument(
-        "--episode", dest="episode_ids", action="extend", type=_names, default=[], metavar="ID",
+        "--episode", dest="episode_ids", action="extend", type=split_csv, default=[], metavar="ID",
         help="audit this episode (its id, or a unique prefix of 4+ characters); repeatable or comma-separated",
     )  # fmt: skip
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="the sampling seed (default 0)")
     parser.add_argument(
-        "--dataset", dest="datasets", action="extend", type=_names, metavar="NAME",
+        "--dataset", dest="datasets", action="extend", type=split_csv, metavar="NAME",
         help="only this dataset's conversations (default all); repeatable or comma-separated",
     )  # fmt: skip
     parser.add_argument(
@@ -87,23 +79,18 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     return parser
 
 
-def _fail(message: str) -> NoReturn:
-    print(f"llara-data: error: {message}", file=sys.stderr)
-    raise SystemExit(USAGE_ERROR)
-
-
 def cmd_audit(args: argparse.Namespace) -> int:
     """Check the flags, write the recording, print where it is, then open it if asked."""
     from llara_data.stages.audit import audit_warehouse
 
     if args.episodes is not None and args.episodes < 0:
-        _fail(f"--episodes must be 0 or more, got {args.episodes}")
+        fail(f"--episodes must be 0 or more, got {args.episodes}")
     if args.episodes == 0 and not args.episode_ids:
-        _fail("nothing to audit: give --episodes N (N > 0) or --episode ID")
+        fail("nothing to audit: give --episodes N (N > 0) or --episode ID")
     if args.out is not None and args.out.suffix != ".rrd":
-        _fail(f"--out must name an .rrd file, got {args.out}")
+        fail(f"--out must name an .rrd file, got {args.out}")
     if args.out is not None and args.out.is_dir():
-        _fail(f"--out {args.out} is a directory; name an .rrd file")
+        fail(f"--out {args.out} is a directory; name an .rrd file")
     try:
         result = audit_warehouse(
             args.warehouse,
@@ -114,9 +101,9 @@ def cmd_audit(args: argparse.Namespace) -> int:
             out=args.out,
         )
     except ValueError as exc:  # includes McapEpisodeError: a broken episode file
-        _fail(str(exc))
+        fail(str(exc))
     except OSError as exc:
-        _fail(f"cannot write the recording: {exc.strerror or exc} ({exc.filename or args.out})")
+        fail(f"cannot write the recording: {exc.strerror or exc} ({exc.filename or args.out})")
     path = result.path
     samples = ", ".join(f"{k} {v}" for k, v in result.samples.items()) or "none"
     print(f"Audit:     {path}")
@@ -125,7 +112,7 @@ def cmd_audit(args: argparse.Namespace) -> int:
     print(f"Episodes:  {found}: {', '.join(result.episode_ids)}")
     print(f"Samples:   {samples}")
     if (args.spawn or args.serve) and storage.is_remote(path):
-        _fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")
+        fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")
     if args.spawn:
         return _spawn(path)
     if args.serve:
@@ -140,7 +127,7 @@ def _spawn(path: str) -> int:
     try:
         process = spawn_viewer(path)
     except OSError as exc:
-        _fail(f"cannot start the Rerun viewer: {exc.strerror or exc}")
+        fail(f"cannot start the Rerun viewer: {exc.strerror or exc}")
     print(f"Viewer:    started (pid {process.pid})")
     return 0
 
@@ -151,7 +138,7 @@ def _serve(path: str, web_port: int, grpc_port: int, bind: str) -> int:
     try:
         process, url = start_web_viewer(path, web_port=web_port, grpc_port=grpc_port, bind=bind)
     except (RuntimeError, OSError) as exc:
-        _fail(str(exc))
+        fail(str(exc))
     print(f"Serving:   {url}   (Ctrl-C stops)", flush=True)
     try:
         return process.wait()
@@ -159,3 +146,6 @@ def _serve(path: str, web_port: int, grpc_port: int, bind: str) -> int:
         return 0
     finally:
         stop(process)
+
+
+AUDIT = Command("audit", "a Rerun recording of chosen episodes and their conversations", add_audit_arguments, cmd_audit)

@@ -1,11 +1,12 @@
 """A contact sheet of the simulator's visual vocabulary, for a person to look over.
 
-    python -m llara_data.sim.contact_sheet docs/contact_sheet.png
+    python -m llara_data.audit.contact_sheet docs/contact_sheet.png
 
 It shows every shape (front view, each in one of several textures), every texture on a
 shorter block and a ring, and one simulated episode: its prompt images and its front and
-top frames before and after the oracle's action. Crops come straight from the 128 x 256
-camera images, enlarged without smoothing, so what you see is what a model is trained on.
+top frames before and after the oracle's action (so it lives above the task layer).
+Crops come straight from the 128 x 256 camera images, enlarged without smoothing, so what
+you see is what a model is trained on.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from llara_data.sim.rollout import simulate_episode
 from llara_data.sim.shapes import SHAPES
 from llara_data.sim.textures import TEXTURES
 from llara_data.sim.world import World
+from llara_data.tasks.episode_loop import simulate_episode
 
 DRAGGED_CROP = (40, 64)  # rows x columns of the front image around each object
 BASE_CROP = (72, 120)

@@ -12,9 +12,9 @@ The openai policy reads what is not given as flags from the environment: OPENAI_
 which other users of the machine can see) and LLARA_EVAL_MODEL. Evaluation seeds are
 1,000,000,000 + S + i, never the seeds training data is simulated from.
 
-Wired into `llara_data.cli` as a subcommand: `add_eval_arguments(subparser)` declares the
-flags and `cmd_eval(args)` runs it. A user's mistake prints one line on stderr and exits 2;
-a policy that cannot answer at all (server down, wrong model) prints one line and exits 1.
+`add_eval_arguments(subparser)` declares the flags and `cmd_eval(args)` runs it. A user's
+mistake prints one line on stderr and exits 2; a policy that cannot answer at all (server
+down, wrong model) prints one line and exits 1.
 """
 
 from __future__ import annotations
@@ -23,26 +23,21 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING
 
-from llara_data import storage
+from llara_data.cli.common import RUN_FAILED, Command, checked_config, fail, prepare_prefect, report_failure, split_csv
 from llara_data.config import CORES, DEFAULT_WAREHOUSE
 
 if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-data --help` stays quick
     from llara_data.policy.evaluation import EvalConfig
 
-USAGE_ERROR = 2
-RUN_FAILED = 1
 ORACLE_BOXES = "oracle-boxes"
-
-
-def _names(text: str) -> tuple[str, ...]:
-    return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Declare the eval flags on `parser` (the `eval` subparser) and return it."""
     from llara_data.policy.openai_client import DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
+    from llara_data.policy.prompting import DATASETS
 
     parser.description = (
         "Evaluate a policy in closed loop: each step it gets the training query of the live state and the "
@@ -52,13 +47,13 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add = parser.add_argument
     add("--policy", default="oracle-text", metavar="NAME",
         help="oracle-text (default; the oracle's action through text), openai, or module:attr of your own")  # fmt: skip
-    add("--tasks", type=_names, default=("all",), metavar="A,B", help="comma-separated tasks, or all (default)")
-    add("--partition", dest="partitions", type=_names, default=("L1", "L2", "L3"), metavar="L1,L2",
+    add("--tasks", type=split_csv, default=("all",), metavar="A,B", help="comma-separated tasks, or all (default)")
+    add("--partition", dest="partitions", type=split_csv, default=("L1", "L2", "L3"), metavar="L1,L2",
         help="comma-separated partitions L1..L4, or all (default L1,L2,L3)")  # fmt: skip
     add("--episodes-per-task", "--episodes", dest="episodes", type=int, default=20, metavar="N",
         help="episodes per task and partition (default 20; --episodes is the same flag)")  # fmt: skip
     add("--seed", type=int, default=0, metavar="S", help="first evaluation seed, offset by 1e9 from training seeds (default 0)")
-    add("--dataset", default="inbc", choices=("inbc", "dinbc", "rt2", "rt2_image"), help="query format (default inbc)")
+    add("--dataset", default="inbc", choices=DATASETS, help="query format (default inbc)")
     add("--describe", metavar="HOW",
         help="reference images by names (inbc, rt2), oracle-boxes (dinbc's default), or a detector module:attr")  # fmt: skip
     add("--drop-prob", type=float, default=0.0, metavar="P", help="ignore each action with probability P (default 0)")
@@ -83,23 +78,18 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     return parser
 
 
-def _fail(message: str) -> NoReturn:
-    print(f"llara-data: error: {message}", file=sys.stderr)
-    raise SystemExit(USAGE_ERROR)
-
-
 def _config(args: argparse.Namespace) -> EvalConfig:
     from llara_data.policy.evaluation import EvalConfig
     from llara_data.policy.plugins import PolicySpec
 
     if args.timeout <= 0:
-        _fail(f"--timeout must be more than 0, got {args.timeout:g}")
+        fail(f"--timeout must be more than 0, got {args.timeout:g}")
     if args.retries < 0:
-        _fail(f"--retries must be 0 or more, got {args.retries}")
+        fail(f"--retries must be 0 or more, got {args.retries}")
     if args.max_tokens < 1:
-        _fail(f"--max-tokens must be 1 or more, got {args.max_tokens}")
+        fail(f"--max-tokens must be 1 or more, got {args.max_tokens}")
     if args.out is not None and args.out.is_dir():
-        _fail(f"--out {args.out} is a directory; name an .rrd file")
+        fail(f"--out {args.out} is a directory; name an .rrd file")
     describe, detector = None, None
     if args.describe == ORACLE_BOXES:
         describe = "boxes"
@@ -108,7 +98,7 @@ def _config(args: argparse.Namespace) -> EvalConfig:
     elif args.describe is not None:
         describe = args.describe
         if describe != "names":
-            _fail(f"--describe takes names, {ORACLE_BOXES} or a detector module:attr, got {describe!r}")
+            fail(f"--describe takes names, {ORACLE_BOXES} or a detector module:attr, got {describe!r}")
     policy = PolicySpec(args.policy, args.model, args.base_url, args.api_key, args.timeout, args.retries, args.max_tokens)
     return EvalConfig(
         policy=policy,
@@ -132,31 +122,15 @@ def _config(args: argparse.Namespace) -> EvalConfig:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     """Check the flags, run the evaluation flow, print the success table and where it went."""
-    from dataclasses import replace
-
-    from llara_data.cli import PREFECT_DEFAULTS
-    from llara_data.config import ConfigError
     from llara_data.policy.evaluation import validate
     from llara_data.policy.interface import PolicyError
     from llara_data.policy.loop import eval_seeds
-    from llara_data.warehouse.layout import check_writable
     from llara_data.warehouse.manifest import WarehouseBusy
 
     if os.getcwd() not in sys.path:  # --policy/--describe module:attr from where the user stands
         sys.path.insert(0, os.getcwd())
-    try:
-        config = validate(_config(args))
-    except ConfigError as exc:
-        _fail(str(exc))
-    warehouse = config.warehouse
-    try:
-        check_writable(warehouse)
-        warehouse = storage.location(warehouse)
-    except (OSError, ValueError) as exc:
-        _fail(f"warehouse {warehouse} is not writable: {getattr(exc, 'strerror', None) or exc}")
-    config = replace(config, warehouse=warehouse)
-    for key, value in PREFECT_DEFAULTS.items():
-        os.environ.setdefault(key, value)
+    config = checked_config(lambda: validate(_config(args)))
+    server_line = prepare_prefect()
     from llara_data_flows.evaluate import run_evaluation
 
     seeds = eval_seeds(config.seed, config.episodes)
@@ -166,20 +140,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
         f"{len(units)} task x partition, {config.episodes} episodes each (seeds {seeds[0]}..{seeds[-1]})",
         flush=True,
     )
-    print("  prefect   starting the embedded server (a few seconds)", flush=True)
+    print(server_line, flush=True)
     try:
         report = run_evaluation(config)
     except WarehouseBusy as exc:
-        _fail(str(exc))
+        fail(str(exc))
     except PolicyError as exc:
         print(f"llara-data: eval failed: the policy cannot answer: {exc} (nothing was committed)", file=sys.stderr)
         return RUN_FAILED
     except Exception as exc:
-        if os.environ.get("LLARA_DEBUG"):
-            raise
-        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"llara-data: eval failed: {detail} (nothing was committed; LLARA_DEBUG=1 shows the traceback)", file=sys.stderr)
-        return RUN_FAILED
+        return report_failure("eval", exc, " (nothing was committed; LLARA_DEBUG=1 shows the traceback)")
     print()
     print(report.table.text())
     print()
@@ -192,3 +162,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
         f"WHERE run_id = '{report.run_id}' GROUP BY ALL ORDER BY ALL\""
     )
     return 0
+
+
+EVAL = Command("eval", "score a policy in the simulator: success per task and partition (L1-L4)", add_eval_arguments, cmd_eval)

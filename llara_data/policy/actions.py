@@ -1,12 +1,12 @@
 """Actions between the simulator and what a policy reads and writes, beyond LLaRA text
-(which `policy.text_action` parses and maps): the `actions`-row form that queries' history
+(which `policy.text_action` writes and parses): the `actions`-row form that queries' history
 and answers are written from, actions from RT-2 token values, and random actions.
 
 The image side is DESIGN.md's VIMA mapping: `table_to_front_norm` one way and
 `front_norm_to_table` (to the pixel's centre) the other. Only the yaw of an action matters
 to the primitives (and only x, y of its positions: the suction cup and the spatula find
 heights by contact), so a decoded action starts at yaw 0 and turns by the clockwise
-degrees, with heights 0, as `text_action` builds its actions.
+degrees, with heights 0, as `action_from_text` builds its actions.
 """
 
 from __future__ import annotations

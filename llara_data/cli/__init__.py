@@ -1,0 +1,68 @@
+"""`llara-data`: the command line of DESIGN.md, one module per command group.
+
+    pipeline   run, collect, import, annotate, generate (the flow, now)
+    schedule   serve, deploy (the flow, on a Prefect server's schedule)
+    warehouse  report, export, check, sql (read what a warehouse holds)
+    audit      audit (a Rerun recording of chosen episodes)
+    evaluate   eval (a policy, scored in the simulator)
+    common     exit codes, one-line errors, Prefect's environment, stop signals
+
+A user's mistake (bad flag, unknown task, unwritable warehouse, refused SQL) prints one
+line on stderr and exits 2; nothing is written before the input has been checked. This
+package is the top layer: nothing in `llara_data` imports it, and it imports Prefect (and
+the flows) only inside the commands that run them.
+"""
+
+from __future__ import annotations
+
+from llara_data import storage
+from llara_data.cli import pipeline, schedule, warehouse
+from llara_data.cli.audit import AUDIT
+from llara_data.cli.common import Command, Parser, fail, handle_stop_signals
+from llara_data.cli.evaluate import EVAL
+
+# In the order `llara-data --help` lists them.
+COMMANDS: tuple[Command, ...] = (
+    *pipeline.COMMANDS,
+    *schedule.COMMANDS,
+    warehouse.REPORT,
+    warehouse.EXPORT,
+    AUDIT,
+    EVAL,
+    warehouse.CHECK,
+    warehouse.SQL,
+)
+
+
+def build_parser() -> Parser:
+    """All subcommands and their flags."""
+    parser = Parser(prog="llara-data", description="Robot trajectories to LLaRA instruction-tuning data.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for command in COMMANDS:
+        command.add_flags(sub.add_parser(command.name, help=command.help))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the `llara-data` console script."""
+    args = build_parser().parse_args(argv)
+    handle_stop_signals()
+    if getattr(args, "warehouse", None) is not None:  # a path or URL, checked before any command runs
+        try:
+            args.warehouse = storage.location(args.warehouse)
+        except ValueError as exc:
+            fail(str(exc))
+        _follow_a_move(args.warehouse)
+    run = next(command.run for command in COMMANDS if command.name == args.command)
+    return run(args)
+
+
+def _follow_a_move(warehouse: str) -> None:
+    """A warehouse copied or moved gets its `llara.duckdb` rebuilt for where it now is, so
+    a plain DuckDB client opening it reads this copy's files."""
+    from llara_data.warehouse.views import refresh_if_moved
+
+    try:
+        refresh_if_moved(warehouse)
+    except (OSError, ValueError):
+        pass  # unreadable or not ours to write: the command itself says what is wrong

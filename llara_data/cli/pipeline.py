@@ -1,0 +1,281 @@
+"""The commands that run the pipeline flow now: `run`, `collect`, `import`, `annotate`, `generate`.
+
+Each one is a `run` with some settings fixed; all of them check their input and take the
+warehouse's writer lock before Prefect starts, and print the flow's `RunSummary`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import fields, replace
+from pathlib import Path
+
+from llara_data.cli.common import (
+    RUN_FAILED,
+    Command,
+    Parser,
+    checked_config,
+    fail,
+    prepare_prefect,
+    report_failure,
+    split_csv,
+)
+from llara_data.config import (
+    CORES,
+    DEFAULT_DATASETS,
+    DEFAULT_WAREHOUSE,
+    ConfigError,
+    RunConfig,
+    load_file,
+    validate,
+    workers_notice,
+)
+from llara_data.datasets import registry
+from llara_data.warehouse.manifest import WarehouseBusy, WarehouseFormatError
+
+REJECTS_HINT = 'llara-data sql "SELECT * FROM rejects"'
+WAREHOUSE_HELP = f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})"
+WORKERS_HELP = f"worker processes (default: the {CORES} cores)"
+
+
+def add_run_flags(run: argparse.ArgumentParser) -> None:
+    """The settings of a simulated run (`run`, `collect`, `serve`, `deploy`)."""
+    run.add_argument("--config", type=Path, help="TOML or JSON file of settings (flags override it)")
+    run.add_argument("--tasks", type=split_csv, help="comma-separated task names, or all (default visual_manipulation)")
+    run.add_argument("--episodes-per-task", type=int, help="episodes to simulate per task (default 4)")
+    run.add_argument("--seed", type=int, help="first episode seed and template seed (default 0)")
+    run.add_argument("--partition", help="L1 (default), L2, L3 or L4")
+    run.add_argument(
+        "--datasets",
+        type=split_csv,
+        help=registry.datasets_help(),
+    )
+    run.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    run.add_argument("--workers", type=int, help=WORKERS_HELP)
+    run.add_argument("--runner", choices=("local", "dask"), help="local (default) or dask, through prefect-dask")
+    run.add_argument("--address", dest="dask_address", help="Dask scheduler address for --runner dask, e.g. tcp://host:8786")
+    run.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
+    run.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
+
+
+def _add_writer_flags(parser: argparse.ArgumentParser) -> None:
+    """Flags of every command that writes to a warehouse now (not serve or deploy)."""
+    parser.add_argument("--wait", action="store_true", help="wait for another run that holds the warehouse, instead of failing")
+    parser.add_argument(
+        "--break-lock", action="store_true", help="first remove the writer lock a killed run left on an object store"
+    )
+
+
+def _add_subset_flag(parser: argparse.ArgumentParser) -> None:
+    from llara_data.datasets.subsets import SUBSETS
+
+    parser.add_argument(
+        "--subset",
+        choices=tuple(SUBSETS),
+        help="generate the datasets from a seeded subset of the episodes, even over tasks, as the paper's "
+        "VIMA-0.8k, 8k and 80k (default: every episode)",
+    )
+
+
+def _add_run_and_writer_flags(parser: argparse.ArgumentParser) -> None:
+    add_run_flags(parser)
+    _add_writer_flags(parser)
+
+
+def _add_pipeline_flags(run: argparse.ArgumentParser) -> None:
+    add_run_flags(run)
+    _add_subset_flag(run)
+    _add_writer_flags(run)
+
+
+def _add_import_flags(imp: argparse.ArgumentParser) -> None:
+    imp.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    imp.add_argument("--datasets", type=split_csv, help="comma-separated datasets (default: all that apply)")
+    imp.add_argument("--seed", type=int, help="template seed (default 0)")
+    imp.add_argument("--workers", type=int, help=WORKERS_HELP)
+    imp.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
+    imp.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
+    _add_writer_flags(imp)
+
+
+def _add_import_sources(imp: argparse.ArgumentParser) -> None:
+    imp_sub = imp.add_subparsers(dest="source", required=True, parser_class=Parser)
+    vima = imp_sub.add_parser("vima", help="VIMA-Data episode folders, task folders or the dataset zip (read in place)")
+    vima.add_argument("inputs", nargs="+", help="episode or task folders, or zip files")
+    _add_import_flags(vima)
+    coco = imp_sub.add_parser("coco", help="images with COCO-format boxes, e.g. a detector's output")
+    coco.add_argument("inputs", nargs=1, metavar="ANNOTATIONS.json", help="COCO annotations file")
+    coco.add_argument("--images", required=True, help="folder the annotations' file_name entries are relative to")
+    _add_import_flags(coco)
+    mcap = imp_sub.add_parser("mcap", help="MCAP episode files with llara-data's topics (another warehouse's, or your own)")
+    mcap.add_argument("inputs", nargs="+", metavar="FILE|DIR", help="MCAP files, or folders searched for *.mcap")
+    _add_import_flags(mcap)
+
+
+def _add_annotate_flags(annotate: argparse.ArgumentParser) -> None:
+    annotate.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    annotate.add_argument("--workers", type=int, help=WORKERS_HELP)
+    _add_writer_flags(annotate)
+
+
+def _add_generate_flags(generate: argparse.ArgumentParser) -> None:
+    generate.add_argument(
+        "--datasets",
+        type=split_csv,
+        help=f"comma-separated datasets (default: every dataset the warehouse holds, else all {len(DEFAULT_DATASETS)})",
+    )
+    generate.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
+    generate.add_argument("--seed", type=int, help="template seed (default 0)")
+    generate.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    generate.add_argument("--workers", type=int, help=WORKERS_HELP)
+    generate.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 0)")
+    _add_subset_flag(generate)
+    _add_writer_flags(generate)
+
+
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """The run configuration from the `--config` file and the flags (flags win), checked,
+    with a writable warehouse; a mistake is one line and exit 2."""
+    return checked_config(lambda: _run_config(args))
+
+
+def _run_config(args: argparse.Namespace) -> RunConfig:
+    from llara_data.datasets.registry import GENERATORS
+    from llara_data.tasks import TASKS
+    from llara_data.version import code_version
+
+    settings: dict[str, object] = load_file(args.config) if getattr(args, "config", None) else {}
+    for f in fields(RunConfig):
+        value = getattr(args, f.name, None)
+        if value is not None:
+            settings[f.name] = str(value) if isinstance(value, Path) else value
+    try:
+        config = RunConfig(**settings)  # type: ignore[arg-type]
+    except TypeError as exc:
+        raise ConfigError(f"bad configuration: {exc}") from None
+    config = validate(config, {name: cls.levels for name, cls in TASKS.items()}, sorted(GENERATORS))
+    notice = workers_notice(settings.get("workers"), config)
+    if notice:
+        print(notice, file=sys.stderr)
+    return replace(config, code_version=code_version())
+
+
+def _break_stale_lock(args: argparse.Namespace, warehouse: str) -> None:
+    """With --break-lock, remove a dead run's lock from the warehouse and say whose it was."""
+    if not getattr(args, "break_lock", False):
+        return
+    from llara_data.warehouse.manifest import break_lock
+
+    try:
+        removed = break_lock(warehouse)
+    except WarehouseBusy as exc:
+        fail(str(exc))
+    print(f"  lock      removed the writer lock of {removed}" if removed else "  lock      no lock to break", flush=True)
+
+
+def _header(config: RunConfig, command: str) -> str:
+    if config.source == "sim":
+        what = f"{', '.join(config.tasks)} x {config.episodes_per_task} episodes"
+    elif config.source == "warehouse":
+        what = f"{', '.join(config.datasets)}" if config.stage == "generate" else "every MCAP file it holds"
+    else:
+        what = f"{len(config.inputs)} input{'s' * (len(config.inputs) != 1)}"
+    return f"llara-data {command} {config.run_id}: {what}"
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Check the input, take the warehouse, then run the flow and print its summary."""
+    from llara_data.warehouse.manifest import writer_lock
+
+    config = run_config(args)
+    _break_stale_lock(args, config.warehouse)
+    server_line = prepare_prefect()
+    from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
+
+    command = command_of(config)
+    try:
+        with writer_lock(config.warehouse, wait=getattr(args, "wait", False)):
+            print(_header(config, command), flush=True)
+            print(server_line, flush=True)
+            summary = run_pipeline(config)
+    except (WarehouseBusy, WarehouseFormatError) as exc:
+        fail(str(exc))
+    except RunFailed as exc:
+        return report_failure(command, exc.__cause__, _left_behind(exc.recorded, exc.committed))
+    except Exception as exc:  # Prefect could not start, or an error before the flow ran
+        return report_failure(command, exc, _left_behind(recorded=False))
+    print()
+    print("\n".join(summary.lines()))
+    if config.source not in ("sim", "warehouse") and not summary.usable:
+        rejected = f"{summary.rejects} rejected: see `{REJECTS_HINT}`"
+        print(f"llara-data: 0 of {summary.inputs} inputs usable; {rejected}", file=sys.stderr)
+        return RUN_FAILED
+    if summary.samples:
+        print('Try:       llara-data sql "SELECT dataset, count(*) AS samples FROM conversations GROUP BY 1"')
+    return 0
+
+
+def _left_behind(recorded: bool, committed: bool = False) -> str:
+    """What a failed run left in the warehouse, as the end of its one line."""
+    if committed:
+        where = "its tables were committed; it stopped in its report or audit"
+    else:
+        where = "the warehouse keeps its last committed state"
+    if recorded:
+        where += "; the failure is recorded in runs"
+    return f"; {where}"
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    """The run without datasets or audit: episodes, their MCAP files and annotations."""
+    args.datasets, args.audit_episodes = (), 0
+    return cmd_run(args)
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    """An import is a run whose episodes come from files instead of the simulator."""
+    if args.datasets is None:
+        args.datasets = registry.import_defaults(args.source)
+    return cmd_run(args)
+
+
+def cmd_annotate(args: argparse.Namespace) -> int:
+    """Re-extract every MCAP file's rows; parts whose files and code are unchanged are kept."""
+    args.source, args.stage, args.datasets, args.audit_episodes = "warehouse", "annotate", (), 0
+    return cmd_run(args)
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Re-derive datasets and mixtures over what the warehouse holds."""
+    from llara_data.warehouse.holdings import annotated_parts, datasets_by_part
+
+    warehouse = args.warehouse or DEFAULT_WAREHOUSE
+    if not annotated_parts(warehouse):
+        fail(f"no annotated episodes in warehouse {warehouse}; make some with `llara-data run` or `llara-data import`")
+    args.source, args.stage = "warehouse", "generate"
+    if args.datasets is None:
+        args.datasets = tuple(datasets_by_part(warehouse)) or DEFAULT_DATASETS
+    if args.audit_episodes is None:
+        args.audit_episodes = 0
+    return cmd_run(args)
+
+
+COMMANDS = (
+    Command("run", "the whole pipeline: simulate, record, annotate, generate, publish, audit", _add_pipeline_flags, cmd_run),
+    Command(
+        "collect",
+        "simulate and record episodes (kept: the first N the oracle solved), no datasets",
+        _add_run_and_writer_flags,
+        cmd_collect,
+    ),
+    Command(
+        "import", "import VIMA-Data episodes or COCO-boxed images, then annotate and generate", _add_import_sources, cmd_import
+    ),
+    Command(
+        "annotate", "re-extract boxes and frames from every MCAP file the warehouse holds", _add_annotate_flags, cmd_annotate
+    ),
+    Command(
+        "generate", "re-derive datasets and mixtures over every episode the warehouse holds", _add_generate_flags, cmd_generate
+    ),
+)

@@ -1,0 +1,82 @@
+"""Issue 17's shortcuts must not change a byte or a row: the frame a world renders again
+while nothing moved, the per-process images of objects alone, the pixel-wise composition
+of a frame, and the shards annotated while collection goes on."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+
+from llara_data.config import SHARD_SIZE, RunConfig
+from llara_data.episode import VIEWS
+from llara_data.sim import rendering
+from llara_data.sim.cameras import CAMERAS
+from llara_data.sim.prompt_assets import Studio
+from llara_data.sim.workspace import TABLE_CENTRE
+from llara_data.sim.world import World
+from llara_data.stages.collect import Attempt, Collection
+
+
+def _reference(world: World, view: str) -> tuple[np.ndarray, np.ndarray]:
+    """A frame composed the plain way: every pixel decided over the whole image."""
+    back = rendering.backdrop(view, world.backdrop)
+    drawn, bodies = rendering._raw(world.client, CAMERAS[view])
+    segmentation = world._segmentation
+    rgb = np.where((bodies >= 0)[..., None], drawn, back.rgb)
+    ids = np.vectorize(lambda b: segmentation.get(int(b), -1))(bodies)
+    return rgb, np.where(ids >= 0, ids, back.segm).astype(np.uint8)
+
+
+def test_a_frame_is_composed_as_over_the_whole_image_and_rendered_again_only_after_a_change() -> None:
+    with World() as world:
+        first = world.add_object("heart", "tiger", (0.45, -0.2), yaw=0.3)
+        world.add_object("bowl", "red", (0.6, 0.25))
+        frames = {view: world.render(view) for view in VIEWS}
+        for view in VIEWS:
+            rgb, segm = _reference(world, view)
+            assert np.array_equal(frames[view].rgb, rgb) and np.array_equal(frames[view].segm, segm)
+            again = world.render(view)  # nothing moved: the last frame, as a copy of its own
+            assert np.array_equal(again.rgb, frames[view].rgb) and np.array_equal(again.segm, frames[view].segm)
+            again.rgb[:] = 0
+            assert np.array_equal(world.render(view).rgb, frames[view].rgb)
+        (x, y, z), turn = world.pose(first)
+        world.set_pose(first, (x + 0.1, y, z), turn)
+        moved = world.render("top")
+        assert not np.array_equal(moved.segm, frames["top"].segm)
+        assert np.array_equal(moved.segm, _reference(world, "top")[1])
+        world.remove_object(first)  # a removal re-renders too, even of the same poses
+        assert not (world.render("top").segm == first).any()
+
+
+def test_an_object_alone_is_the_image_of_it_rendered_alone() -> None:
+    with Studio() as studio:
+        for shape, texture, oid in (("letter R", "polka dot", 7), ("block", "red", 5), ("ring", "tiger", 9)):
+            for _ in range(2):  # the second time from the process's cache
+                views = studio.object_alone(shape, texture, oid)
+                with World(with_table=False) as world:
+                    world.add_object(shape, texture, TABLE_CENTRE, object_id=oid)
+                    for view in VIEWS:
+                        direct = world.render(view)
+                        assert np.array_equal(views[view].rgb, direct.rgb)
+                        assert np.array_equal(views[view].segm, direct.segm)
+
+
+def test_settled_shards_are_the_final_ones_whatever_order_attempts_arrive_in() -> None:
+    rng = random.Random(17)
+    for trial in range(40):
+        n, start = rng.randint(1, 90), rng.choice([0, 5, SHARD_SIZE - 1])
+        config = RunConfig(tasks=("t",), episodes_per_task=n, seed=start)
+        solved = {s: rng.random() < 0.8 for s in range(start, start + 4 * n + 16)}
+        collection, settled = Collection.start(config), {}
+        while wave := collection.next_wave():
+            arrivals = [Attempt("t", seed, f"{seed}.mcap", solved[seed], True) for shard in wave for seed in shard.seeds]
+            rng.shuffle(arrivals)
+            step = rng.randint(1, 70)
+            for i in range(0, len(arrivals), step):
+                collection.add(arrivals[i : i + step])
+                for shard, paths in collection.settled("t"):
+                    assert settled.setdefault(shard, paths) == paths
+        final = dict(collection.shards())
+        assert set(settled) == set(final), trial
+        assert all(final[shard] == paths for shard, paths in settled.items())
