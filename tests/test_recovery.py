@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 
+from llara_data.warehouse.layout import MCAP_DIR
 from llara_data.warehouse.manifest import load_manifest, part_files, split_name
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.sql import query
@@ -38,8 +39,19 @@ def _uncommitted(warehouse: Path) -> list[str]:
     ]
 
 
+def _mcaps(warehouse: Path) -> set[Path]:
+    """The episode recordings under the warehouse's `mcap/`. `os.walk` skips a folder that a
+    running writer renames away mid-scan, where `rglob` would raise."""
+    return {
+        Path(root) / name
+        for root, _, names in os.walk(warehouse / MCAP_DIR)
+        for name in names
+        if name.endswith(".mcap")
+    }
+
+
 def _new_mcap(warehouse: Path, before: set[Path]) -> bool:
-    return bool(set(warehouse.rglob("*.mcap")) - before)
+    return bool(_mcaps(warehouse) - before)
 
 
 def _uncommitted_in(warehouse: Path, table: str) -> bool:
@@ -106,7 +118,7 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(
 ) -> None:
     killed = shutil.copytree(small, tmp_path / "killed")
     before = query(killed, SNAPSHOT)
-    recorded = set(killed.rglob("*.mcap"))
+    recorded = _mcaps(killed)
     reached = {
         "collect": lambda: _new_mcap(killed, recorded),
         "annotate": lambda: _uncommitted_in(killed, "boxes"),
@@ -144,7 +156,7 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(
 def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp_path: Path, small: Path) -> None:
     warehouse = shutil.copytree(small, tmp_path / "warehouse")
     before = query(warehouse, SNAPSHOT)
-    recorded = set(warehouse.rglob("*.mcap"))
+    recorded = _mcaps(warehouse)
 
     bigger = ["run", "--episodes-per-task", "20", "--audit", "0", "--warehouse", str(warehouse)]
     process = subprocess.Popen([CLI, *bigger], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
