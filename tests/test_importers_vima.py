@@ -184,6 +184,32 @@ def test_bad_episodes_are_rejected_with_reasons_and_the_rest_import(dataset: Pat
     assert all(r["stage"] == "import" and r["run_id"] == "run1" for r in summary.rejects)
 
 
+def test_jpeg_frames_are_kept_byte_for_byte_and_a_truncated_one_is_rejected(dataset: Path, tmp_path: Path) -> None:
+    rotate = dataset / "rotate"
+    whole = (rotate / "000001" / "rgb_top" / "2.jpg").read_bytes()
+    _replace(rotate / "000001", "rgb_top/2.jpg", whole[: len(whole) // 2])
+    grey = io.BytesIO()
+    Image.open(rotate / "000000" / "rgb_front" / "1.jpg").convert("L").save(grey, format="JPEG")
+    _replace(rotate / "000000", "rgb_front/1.jpg", grey.getvalue())  # one greyscale frame: decode them all
+
+    summary = import_vima([dataset], tmp_path / "wh", "run1")
+    assert [Path(r["source_path"]).relative_to(dataset.resolve()).as_posix() for r in summary.rejects] == ["rotate/000001"]
+    assert summary.rejects[0]["reason"].startswith("rgb_top/2.jpg: not a readable JPEG (OSError: image file is truncated")
+    formats = {}
+    for path in summary.mcap_paths:
+        episode = read_episode(path, keep_encoded=True)
+        folder = Path(episode.source_path)
+        for t, observation in enumerate(episode.observations):
+            for view, frame in observation.views.items():
+                formats[folder.relative_to(dataset.resolve()).as_posix()] = frame.format
+                if frame.format == "jpeg":
+                    assert frame.data == (folder / f"rgb_{view}" / f"{t}.jpg").read_bytes()
+                else:
+                    source = Image.open(folder / f"rgb_{view}" / f"{t}.jpg").convert("RGB")
+                    assert np.array_equal(frame.rgb, np.asarray(source))
+    assert formats == {"rearrange/000000": "jpeg", "rearrange/000001": "jpeg", "rotate/000000": "png"}
+
+
 @pytest.mark.parametrize(
     ("name", "change", "reason"),
     [
@@ -285,6 +311,19 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
         name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] for name in ("inbc", "loc", "det")
     }
     assert produced["inbc"] == len(actions) and produced["loc"] > produced["det"] > 0
+
+    # VIMA's JPEG frames reach the frames table as the files hold them, named .jpg; the
+    # prompt images (arrays in trajectory.pkl) are PNG; samples name the same files
+    sources = {r["episode_id"]: Path(r["source_path"]) for r in read_table(warehouse, "episodes", attempt=ATTEMPT).to_pylist()}
+    frames = read_table(warehouse, "frames", attempt=ATTEMPT).to_pylist()
+    steps = [f for f in frames if f["frame"].isdigit()]
+    assert steps and all(f["image"]["path"].endswith(".jpg") for f in steps)
+    assert all(f["image"]["path"].endswith(".png") for f in frames if not f["frame"].isdigit())
+    for f in steps:
+        assert f["image"]["bytes"] == (sources[f["episode_id"]] / f"rgb_{f['view']}" / f"{f['frame']}.jpg").read_bytes()
+    named = {f["image"]["path"] for f in frames}
+    samples = read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist()
+    assert samples and all(ref in named for sample in samples for ref in sample["images"])
 
 
 def test_missing_real_data_skips_here_and_fails_under_ci(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

@@ -59,7 +59,7 @@ def test_simulated_episode_passes_rerun_check(tmp_path: Path) -> None:
     assert_episodes_equal(episode, read_episode(path))
     check = subprocess.run([str(RERUN), "mcap", "check", str(path)], capture_output=True, text=True, timeout=120)
     assert check.returncode == 0, check.stdout + check.stderr
-    kept = read_episode(path, keep_png=True).observations[-1].views["top"].rgb
+    kept = read_episode(path, keep_encoded=True).observations[-1].views["top"].rgb
     assert np.array_equal(kept, episode.observations[-1].views["top"].rgb)
 
 

@@ -132,11 +132,17 @@ def messages(path: Path, topic: str) -> list[bytes]:
 
 
 def assert_one_line_error(path: Path, match: str) -> None:
-    for keep_png in (False, True):
+    for keep in (False, True):
         with pytest.raises(McapEpisodeError, match=match) as info:
-            read_episode(path, keep_png=keep_png)
+            read_episode(path, keep_encoded=keep)
         message = str(info.value)
         assert "\n" not in message and str(path) in message
+
+
+def _jpeg_bytes(array: np.ndarray) -> bytes:
+    out = io.BytesIO()
+    Image.fromarray(array).save(out, format="JPEG")
+    return out.getvalue()
 
 
 def _png_bytes(array: np.ndarray) -> bytes:
@@ -272,7 +278,9 @@ def test_mismatched_mask_size(tmp_path: Path) -> None:
     ("payload", "match"),
     [
         (CompressedImage(format="png", data=b"not a png"), "not a readable PNG"),
-        (CompressedImage(format="jpeg", data=b""), "expected lossless png"),
+        (CompressedImage(format="jpeg", data=b""), "not a readable JPEG"),
+        (CompressedImage(format="webp", data=b"RIFF"), "image format is 'webp', expected png or jpeg"),
+        (CompressedImage(format="jpeg", data=_jpeg_bytes(np.ones((128, 256), np.uint8))), "expected a RGB JPEG, got mode L"),
         (CompressedImage(format="png", data=_png_bytes(np.ones((128, 256), np.uint8))), "expected a RGB PNG, got mode L"),
     ],
 )

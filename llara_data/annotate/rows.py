@@ -11,7 +11,8 @@ import numpy as np
 from llara_data.annotate.boxes import boxes_from_mask
 from llara_data.annotate.moved import moved_object_from_masks
 from llara_data.episode import Action, Episode, View
-from llara_data.record.mcap_reader import EncodedView
+from llara_data.record.encoded import EXTENSIONS, EncodedView, image_format
+from llara_data.record.layout import PNG_FORMAT
 from llara_data.record.png import encode_png
 from llara_data.text.coordinates import clockwise_degrees, table_to_front_norm
 
@@ -25,15 +26,19 @@ def png_bytes(rgb: np.ndarray) -> bytes:
     return encode_png(np.asarray(rgb))
 
 
-def view_png(view: View) -> bytes:
-    """The view's image as PNG: the bytes its MCAP file holds when it was read with them
-    kept (no decoding, no re-encoding), else freshly encoded."""
-    return view.png if isinstance(view, EncodedView) else png_bytes(view.rgb)
+def view_image(view: View) -> bytes:
+    """The view's encoded image: the bytes its MCAP file holds when it was read with them
+    kept (no decoding, no re-encoding), else freshly encoded PNG."""
+    return view.data if isinstance(view, EncodedView) else png_bytes(view.rgb)
 
 
-def frame_ref(episode_id: str, view: str, frame: str) -> str:
-    """The name an image goes by in `frames.image.path` and `conversations.images`."""
-    return f"{episode_id}/{view}/{frame}.png"
+def frame_ref(episode_id: str, view: str, frame: str, image_format: str | None = PNG_FORMAT) -> str:
+    """The name an image goes by in `frames.image.path` and `conversations.images`; its
+    extension says how the bytes are encoded. Trajectory frames (named by step) are in the
+    episode's `image_format` (None, from a warehouse annotated before the column existed:
+    PNG, the only format then); prompt images (named by placeholder) are always PNG."""
+    encoded = image_format if frame.isdigit() and image_format else PNG_FORMAT
+    return f"{episode_id}/{view}/{frame}.{EXTENSIONS[encoded]}"
 
 
 def _image_rows(
@@ -51,7 +56,7 @@ def _image_rows(
                 "view": view_name,
                 "width": width,
                 "height": height,
-                "image": {"bytes": view_png(view), "path": frame_ref(episode_id, view_name, frame)},
+                "image": {"bytes": view_image(view), "path": frame_ref(episode_id, view_name, frame, image_format(view))},
                 "hidden_object_ids": [i for i in ids if i not in visible],
             }
         )
@@ -110,6 +115,7 @@ def episode_rows(episode: Episode, episode_id: str, mcap_path: str, convention: 
                 "success": episode.success,
                 "end_effector": episode.end_effector,
                 "mcap_path": mcap_path,
+                "image_format": image_format(episode.observations[0].views["front"]),
             }
         ],
         "objects": [

@@ -7,6 +7,7 @@ markup is escaped, and line breaks and leading spaces survive. Nothing here impo
 
 from __future__ import annotations
 
+import posixpath
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -80,7 +81,7 @@ def _image_names(row: Row) -> str:
     refs = row.get("images") or []
     names = []
     for ref in refs:
-        parts = str(ref).removesuffix(".png").split("/")
+        parts = posixpath.splitext(str(ref))[0].split("/")
         names.append("/".join(parts[1:]) if len(parts) > 2 else "/".join(parts))
     return ", ".join(escape_markdown(name) for name in names) or "none"
 

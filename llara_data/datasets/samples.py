@@ -89,7 +89,7 @@ def conversation(
         "task": ep.episode["task"],
         "step": int(frame) if frame.isdigit() else None,
         "frame": frame,
-        "images": [frame_ref(eid, "front", frame)],
+        "images": [frame_ref(eid, "front", frame, ep.episode.get("image_format"))],
         "human": human(query),
         "gpt": answer,
         "template_id": template_id,

@@ -56,6 +56,8 @@ from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Action, Episode, Ob
 from llara_data.importers.results import IMPORT_PARTITION, Imported, ImportResult, ImportSummary, Rejected, record_results
 from llara_data.importers.safe_pickle import UnsafePickleError, safe_loads
 from llara_data.importers.zip_archive import ZipEntry, ZipMemberError, list_members, read_member
+from llara_data.record.encoded import EncodedView, check_jpeg
+from llara_data.record.layout import JPEG_FORMAT
 
 SOURCE = "vima"
 EPISODE_FILES = ("obs.pkl", "action.pkl", "trajectory.pkl")
@@ -264,6 +266,24 @@ def _ordered_views(views: Iterable[str]) -> list[str]:
     return [v for v in VIEWS if v in names] + sorted(v for v in names if v not in VIEWS)
 
 
+def decode_rgb(data: bytes) -> np.ndarray:
+    """The RGB pixels of JPEG or PNG bytes, of whatever mode; ValueError if unreadable."""
+    try:
+        with Image.open(io.BytesIO(data), formats=["JPEG", "PNG"]) as image:
+            return np.asarray(image.convert("RGB"))
+    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
+        raise ValueError(f"not a readable JPEG or PNG image ({type(exc).__name__})") from None
+
+
+def _channels_last(image: np.ndarray) -> np.ndarray:
+    """A (3, H, W) image as (H, W, 3), one plane at a time: eight times faster than a
+    contiguous copy of the transposed view, which walks the bytes with a stride of three."""
+    out = np.empty((*image.shape[1:], 3), np.uint8)
+    for channel in range(3):
+        out[..., channel] = image[channel]
+    return out
+
+
 class _PromptObjects:
     """Ids for the objects prompt images show: the k-th object of a (shape, texture) in one
     image is the k-th such episode object; beyond those, new "prompt" objects."""
@@ -308,20 +328,45 @@ class _EpisodeLoader:
         except Exception as exc:  # noqa: BLE001 - corrupt bytes can fail anywhere in numpy or pickle; only data code runs
             raise VimaFormatError(f"{name}: truncated or corrupt pickle ({type(exc).__name__}: {exc})") from None
 
-    def image(self, name: str, shape: tuple[int, int]) -> np.ndarray:
-        """A decoded RGB frame, which must have its mask's size."""
+    def image(self, name: str, shape: tuple[int, int]) -> tuple[bytes, bool]:
+        """A frame's bytes, which must be a readable JPEG or PNG of its mask's size, and
+        whether they are an RGB JPEG that can be kept as it is."""
         data = self.source.read(name)
-        rgb = None
         try:
             with Image.open(io.BytesIO(data), formats=["JPEG", "PNG"]) as image:
-                width, height = image.size
-                if (height, width) == shape:
-                    rgb = np.asarray(image.convert("RGB"))
+                (width, height), kind, mode = image.size, image.format, image.mode
         except (OSError, ValueError, Image.DecompressionBombError) as exc:
             raise VimaFormatError(f"{name}: not a readable JPEG or PNG image ({type(exc).__name__})") from None
-        if rgb is None:
+        if (height, width) != shape:
             raise VimaFormatError(f"{name} is {width}x{height} pixels but its mask is {shape[1]}x{shape[0]}")
-        return rgb
+        keep = kind == "JPEG" and mode == "RGB"
+        try:
+            if keep:
+                check_jpeg(data)
+            else:
+                decode_rgb(data)
+        except ValueError as exc:
+            raise VimaFormatError(f"{name}: {exc}") from None
+        return data, keep
+
+    def observations(self, segm: dict[str, np.ndarray], n_frames: int) -> list[Observation]:
+        """The frames with their masks. VIMA-Data's RGB JPEGs are kept as they are (decoding
+        and re-encoding them as PNG cost more than the rest of the import); an episode with
+        any frame in another form (a PNG, a greyscale JPEG) has all its frames decoded, since
+        one episode's frames share one format."""
+        frames = {
+            (t, view): self.image(f"rgb_{view}/{t}.jpg", masks.shape[1:]) for t in range(n_frames) for view, masks in segm.items()
+        }
+        keep = all(kept for _, kept in frames.values())
+        observations = []
+        for t in range(n_frames):
+            views: dict[str, View] = {}
+            for view, masks in segm.items():
+                data, _ = frames[t, view]
+                mask = masks[t]
+                views[view] = EncodedView(data, JPEG_FORMAT, mask, mask.shape) if keep else View(decode_rgb(data), mask)
+            observations.append(Observation(views=views))
+        return observations
 
     def episode(self) -> Episode:
         obs, action, trajectory = (self.pickle(name) for name in EPISODE_FILES)
@@ -334,12 +379,7 @@ class _EpisodeLoader:
         prompt_objects = _PromptObjects(objects, max(used, default=SEG_TABLE) + 1)
         assets = self.prompt_assets(trajectory, prompt_objects)
         self.assign_roles(objects, assets)
-        observations = [
-            Observation(
-                views={view: View(self.image(f"rgb_{view}/{t}.jpg", masks.shape[1:]), masks[t]) for view, masks in segm.items()}
-            )
-            for t in range(len(actions) + 1)
-        ]
+        observations = self.observations(segm, len(actions) + 1)
         return Episode(
             source=SOURCE,
             task=self.source.task,
@@ -450,7 +490,7 @@ class _EpisodeLoader:
                 mask = _array(segm[view], f"{where} segm[{view!r}]", 2, np.uint8)
                 if image.shape != (3, *mask.shape):
                     raise VimaFormatError(f"{where}: {view} image {image.shape} does not match its mask {mask.shape}")
-                views[view] = View(np.ascontiguousarray(image.transpose(1, 2, 0)), lut[mask])
+                views[view] = View(_channels_last(image), lut[mask])
             if not views:
                 raise VimaFormatError(f"{where}: no view with both an image and a mask")
             assets[name] = PromptAsset(name, kind, views, sorted(set(ids)))

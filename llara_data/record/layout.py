@@ -16,17 +16,20 @@ are package data in `llara_data/record/schemas/`):
     /prompt_assets    one message per PromptAsset: name, kind, object_ids, views
     /action           one message per Action, at the time of the observation it acts on
 
-Images, protobuf foxglove.CompressedImage with lossless PNG bytes, and masks, protobuf
-foxglove.RawImage with encoding "mono8" (one uint8 object id per pixel, rows of `width`
-bytes; the chunk's zstd compresses them):
+Images, protobuf foxglove.CompressedImage, and masks, protobuf foxglove.RawImage with
+encoding "mono8" (one uint8 object id per pixel, rows of `width` bytes; the chunk's zstd
+compresses them). An image is PNG when we encode it (simulated frames, prompt images) and
+the source's own JPEG bytes when an importer found it so (VIMA-Data's frames): kept as they
+came, never decoded and re-encoded. All of one episode's observation images share one
+format; prompt images are always PNG.
 
     /camera/<view>/image                 RGB, one per observation
     /camera/<view>/segmentation          object-id mask, one per observation
     /prompt/<asset>/<view>/image         a prompt asset's RGB image, at time 0
     /prompt/<asset>/<view>/segmentation  its mask, at time 0
 
-Format version 1 stored masks as greyscale PNG in foxglove.CompressedImage; the reader
-still reads such files.
+Format version 1 stored masks as greyscale PNG in foxglove.CompressedImage; version 2
+allowed only PNG images. The reader still reads both.
 
 Observation images carry frame id "camera_<view>"; prompt images carry none, since they
 are reference pictures rather than views of this scene.
@@ -56,8 +59,8 @@ from typing import Any
 
 from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH
 
-FORMAT_VERSION = 2  # written; 2: masks as RawImage mono8
-READABLE_FORMAT_VERSIONS = (1, 2)
+FORMAT_VERSION = 3  # written; 2: masks as RawImage mono8; 3: RGB frames may be JPEG (kept as imported)
+READABLE_FORMAT_VERSIONS = (1, 2, 3)
 NS_PER_STEP = 1_000_000_000
 METADATA_NAME = "llara-data"  # the metadata record of how an episode was made (e.g. the collect key)
 
@@ -77,6 +80,8 @@ IMAGE_KIND = "image"
 SEGMENTATION_KIND = "segmentation"
 CALIBRATION_KIND = "calibration"
 PNG_FORMAT = "png"
+JPEG_FORMAT = "jpeg"
+IMAGE_FORMATS = (PNG_FORMAT, JPEG_FORMAT)  # RGB frames; masks are ids, so PNG or raw only
 MASK_ENCODING = "mono8"
 
 

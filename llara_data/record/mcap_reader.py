@@ -30,8 +30,8 @@ from PIL import Image
 from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.record import layout
+from llara_data.record.encoded import EncodedView, decode, rgb_size
 from llara_data.record.mcap_file import read_messages
-from llara_data.record.png import png_header
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 
@@ -58,32 +58,17 @@ _INPUT_ERRORS = (
 )
 
 
-class EncodedView(View):
-    """A view read with `keep_png`: its RGB image is still the PNG bytes the file holds, so
-    annotation can store them as they are; the pixels are decoded only if `rgb` is asked for."""
-
-    def __init__(self, png: bytes, segm: np.ndarray, size: tuple[int, int]) -> None:
-        self.png, self.segm, self.size = png, segm, size  # size: (height, width)
-        self._rgb: np.ndarray | None = None
-
-    @property  # type: ignore[override]
-    def rgb(self) -> np.ndarray:
-        if self._rgb is None:
-            self._rgb = _decode_png(self.png, "RGB")
-        return self._rgb
-
-
-def read_episode(path: str | Path, keep_png: bool = False) -> Episode:
+def read_episode(path: str | Path, keep_encoded: bool = False) -> Episode:
     """The episode stored in `path`, equal to the one written (images bit-exact).
 
-    With `keep_png`, RGB images whose PNG header checks out stay encoded (`EncodedView`);
-    their data is covered by the MCAP chunk CRCs, which the reader checks.
+    With `keep_encoded`, RGB images whose PNG or JPEG header checks out stay encoded
+    (`EncodedView`); their data is covered by the MCAP chunk CRCs, which the reader checks.
     Raises McapEpisodeError for a missing, truncated or corrupt file, a missing required
     topic, a mask whose size differs from its image, or observation/action counts that
     disagree.
     """
     with _input_errors(str(path)):
-        return _EpisodeReader(str(path), keep_png).episode()
+        return _EpisodeReader(str(path), keep_encoded).episode()
 
 
 def read_episode_meta(path: str | Path) -> dict[str, Any]:
@@ -111,8 +96,8 @@ def _input_errors(path: str) -> Iterator[None]:
 class _EpisodeReader:
     """One pass over one file, collecting messages by topic, then checks and assembly."""
 
-    def __init__(self, path: str, keep_png: bool = False) -> None:
-        self.path, self.keep_png = path, keep_png
+    def __init__(self, path: str, keep_encoded: bool = False) -> None:
+        self.path, self.keep_encoded = path, keep_encoded
         try:
             data = storage.read_bytes(storage.location(path))
         except FileNotFoundError:
@@ -266,14 +251,14 @@ class _EpisodeReader:
         return assets
 
     def view(self, rgb: Pixels, segm: np.ndarray, where: str) -> View:
-        size = rgb.size if isinstance(rgb, _Png) else rgb.shape[:2]
+        size = rgb.size if isinstance(rgb, _Encoded) else rgb.shape[:2]
         if segm.shape != size:
             self.fail(
                 f"segmentation size mismatch: {where} is {segm.shape[1]}x{segm.shape[0]} "
                 f"but its image is {size[1]}x{size[0]}"
             )
-        if isinstance(rgb, _Png):
-            return EncodedView(rgb.data, segm, size)
+        if isinstance(rgb, _Encoded):
+            return EncodedView(rgb.data, rgb.format, segm, size)
         return View(rgb=rgb, segm=segm)
 
     # --- JSON messages -------------------------------------------------------------
@@ -387,8 +372,9 @@ class _EpisodeReader:
             self.fail(f"{channel.topic}: message is not a valid {name}")
 
     def pixels(self, schema: Schema | None, channel: Channel, message: Message, kind: str) -> Pixels:
-        """An image's RGB pixels (or, with `keep_png`, its checked PNG bytes), or a mask's ids:
-        a RawImage mono8 (format 2) or a greyscale PNG (format 1)."""
+        """An image's RGB pixels (or, with `keep_encoded`, its checked PNG or JPEG bytes), or a
+        mask's ids: a RawImage mono8 (format 2) or a greyscale PNG (format 1). Masks are ids,
+        so only lossless encodings hold them."""
         want = "RGB" if kind == layout.IMAGE_KIND else "L"
         if kind == layout.SEGMENTATION_KIND and schema is not None and schema.name == RawImage.DESCRIPTOR.full_name:
             raw = self.proto(schema, channel, message, RawImage)
@@ -396,37 +382,23 @@ class _EpisodeReader:
                 self.fail(f"{channel.topic}: expected a {layout.MASK_ENCODING} mask of {raw.width}x{raw.height} bytes")
             return np.frombuffer(raw.data, np.uint8).reshape(raw.height, raw.width).copy()
         image = self.proto(schema, channel, message, CompressedImage)
-        if image.format != layout.PNG_FORMAT:
-            self.fail(f"{channel.topic}: image format is {image.format!r}, expected lossless png")
+        allowed = layout.IMAGE_FORMATS if kind == layout.IMAGE_KIND else (layout.PNG_FORMAT,)
+        if image.format not in allowed:
+            self.fail(f"{channel.topic}: image format is {image.format!r}, expected {' or '.join(allowed)}")
+        if kind == layout.IMAGE_KIND and self.keep_encoded and (size := rgb_size(image.data, image.format)):
+            return _Encoded(image.data, image.format, size)
         try:
-            width, height, mode = png_header(image.data)
-        except ValueError:
-            mode = None  # not our kind of PNG: decoding says what is wrong with it
-        if mode == want and kind == layout.IMAGE_KIND and self.keep_png:
-            return _Png(image.data, (height, width))
-        try:
-            return _decode_png(image.data, want)
+            return decode(image.data, image.format, want)
         except ValueError as exc:
             self.fail(f"{channel.topic}: {exc}")
 
 
-class _Png(NamedTuple):
-    """PNG bytes whose header was checked, and the (height, width) it gives."""
+class _Encoded(NamedTuple):
+    """Image bytes whose header was checked, their format and the (height, width) it gives."""
 
     data: bytes
+    format: str
     size: tuple[int, int]
 
 
-Pixels = np.ndarray | _Png
-
-
-def _decode_png(data: bytes, want: str) -> np.ndarray:
-    """Decoded pixels of PNG bytes, which must be of mode `want` (RGB, or L for a mask)."""
-    try:
-        with Image.open(io.BytesIO(data), formats=["PNG"]) as decoded:
-            mode, pixels = decoded.mode, np.array(decoded)
-    except (OSError, ValueError, Image.DecompressionBombError) as exc:
-        raise ValueError(f"image data is not a readable PNG ({type(exc).__name__})") from None
-    if mode != want:
-        raise ValueError(f"expected a {want} PNG, got mode {mode}")
-    return pixels
+Pixels = np.ndarray | _Encoded

@@ -4,8 +4,9 @@ Every later stage reads episodes back from these files, so writing must be lossl
 (PNG images, raw masks, exact JSON floats), deterministic (same episode, same bytes: no
 wall clock, fixed field order) and atomic (readers never see a half-written file).
 
-Each image is encoded once, here: annotation copies these PNG bytes into the `frames`
-table as they are. Masks are stored raw (foxglove.RawImage, mono8) and left to the MCAP
+Each image is encoded once, here (or arrives encoded: an importer's JPEG frames are
+written as they came): annotation copies these bytes into the `frames` table as they are.
+Masks are stored raw (foxglove.RawImage, mono8) and left to the MCAP
 chunk's zstd, which compresses them smaller than PNG does, at a fraction of the cost.
 """
 
@@ -32,8 +33,8 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from llara_data import storage
 from llara_data.episode import Action, Episode, ObjectInfo, PromptAsset, View
 from llara_data.record import layout
+from llara_data.record.encoded import EncodedView, image_format
 from llara_data.record.mcap_file import EpisodeMcap
-from llara_data.record.mcap_reader import EncodedView
 from llara_data.record.png import encode_png
 
 
@@ -53,7 +54,8 @@ def write_episode(
     whose files the run's commit syncs at once before any table names them.
     Raises ValueError for an episode that cannot be recorded (bad image shape or dtype,
     NaN pose, names unfit for topics, observation count not len(actions) + 1, views that
-    differ between observations or lack "front").
+    differ between observations or lack "front", observation images of more than one
+    format, a prompt image that is not PNG).
     """
     loc = storage.location(path)
     if len(episode.observations) != len(episode.actions) + 1:
@@ -67,6 +69,9 @@ def write_episode(
     for step, observation in enumerate(episode.observations):
         if observation.views.keys() != views:
             raise ValueError(f"observation {step} has views {list(observation.views)}, observation 0 has {list(views)}")
+    formats = {image_format(v) for observation in episode.observations for v in observation.views.values()}
+    if len(formats) > 1:
+        raise ValueError(f"observation images mix formats {sorted(formats)}; an episode's frames share one")
     with storage.open_atomic(loc, durable) as stream:
         _write(episode, stream, recorded or {})
     return loc
@@ -146,9 +151,9 @@ def _write(
         for view, frame in observation.views.items():
             _check_name(view, "view")
             where = f"observation {step} view {view!r}"
-            png, segm = _encoded_pair(frame, where)
+            data, format, segm = _encoded_pair(frame, where)
             frame_id = layout.camera_frame(view)
-            out.proto(layout.camera_topic(view, layout.IMAGE_KIND), step, _image(png, frame_id, step))
+            out.proto(layout.camera_topic(view, layout.IMAGE_KIND), step, _image(data, format, frame_id, step))
             out.proto(layout.camera_topic(view, layout.SEGMENTATION_KIND), step, _mask(segm, frame_id, step))
         for object_id, (position, rotation) in observation.poses.items():
             child = layout.object_frame(int(object_id))
@@ -211,9 +216,11 @@ def _write_prompt_asset(out: _EpisodeWriter, name: str, asset: PromptAsset) -> N
     )
     for view, frame in asset.views.items():
         _check_name(view, "view")
-        png, segm = _encoded_pair(frame, f"prompt asset {name!r} view {view!r}")
+        data, format, segm = _encoded_pair(frame, f"prompt asset {name!r} view {view!r}")
+        if format != layout.PNG_FORMAT:
+            raise ValueError(f"prompt asset {name!r} view {view!r}: a prompt image must be PNG, got {format}")
         # no frame id: a prompt image is a reference picture, not a view of this scene in 3-D
-        out.proto(layout.prompt_topic(name, view, layout.IMAGE_KIND), 0, _image(png, "", 0))
+        out.proto(layout.prompt_topic(name, view, layout.IMAGE_KIND), 0, _image(data, format, "", 0))
         out.proto(layout.prompt_topic(name, view, layout.SEGMENTATION_KIND), 0, _mask(segm, "", 0))
 
 
@@ -249,9 +256,9 @@ def _floats(values: Iterable[float], n: int, what: str) -> list[float]:
     return out
 
 
-def _encoded_pair(frame: View, where: str) -> tuple[bytes, np.ndarray]:
-    """A view's image as PNG bytes (those it was read with, if it came from MCAP) and its
-    mask, after checking both."""
+def _encoded_pair(frame: View, where: str) -> tuple[bytes, str, np.ndarray]:
+    """A view's image as encoded bytes and their format (those it came with, if it is still
+    encoded, else fresh PNG), and its mask, after checking both."""
     segm = np.asarray(frame.segm)
     if isinstance(frame, EncodedView):
         height, width = frame.size
@@ -262,12 +269,13 @@ def _encoded_pair(frame: View, where: str) -> tuple[bytes, np.ndarray]:
         height, width = rgb.shape[:2]
     if segm.dtype != np.uint8 or segm.shape != (height, width):
         raise ValueError(f"{where}: segmentation must be {(height, width)} uint8 like its image, got {segm.shape} {segm.dtype}")
-    png = frame.png if isinstance(frame, EncodedView) else encode_png(rgb)
-    return png, segm
+    if isinstance(frame, EncodedView):
+        return frame.data, frame.format, segm
+    return encode_png(rgb), layout.PNG_FORMAT, segm
 
 
-def _image(png: bytes, frame_id: str, step: int) -> CompressedImage:
-    return CompressedImage(timestamp=Timestamp(seconds=step), frame_id=frame_id, data=png, format=layout.PNG_FORMAT)
+def _image(data: bytes, format: str, frame_id: str, step: int) -> CompressedImage:
+    return CompressedImage(timestamp=Timestamp(seconds=step), frame_id=frame_id, data=data, format=format)
 
 
 def _mask(segm: np.ndarray, frame_id: str, step: int) -> RawImage:

@@ -27,7 +27,7 @@ def annotate_shard(
     for path in mcap_paths:
         stored = _stored_path(path, root)
         try:
-            episode = read_episode(path, keep_png=True)  # frames store the file's PNG bytes as they are
+            episode = read_episode(path, keep_encoded=True)  # frames store the file's image bytes as they are
         except McapEpisodeError as exc:
             rows["rejects"].append({"source_path": stored, "stage": "annotate", "reason": str(exc), "run_id": run_id})
             continue

@@ -38,6 +38,7 @@ SCHEMAS: dict[str, pa.Schema] = {
             ("success", pa.bool_()),
             ("end_effector", pa.string()),
             ("mcap_path", pa.string()),
+            ("image_format", pa.string()),  # the trajectory frames' encoding: png, or jpeg as imported
         ]
     ),
     "objects": pa.schema(
