@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -16,6 +17,20 @@ CLI = Path(sys.executable).with_name("llara-data")
 
 def llara(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([CLI, *args], capture_output=True, text=True, cwd=cwd, env=os.environ.copy(), timeout=600)
+
+
+def embedded_servers() -> list[int]:
+    """The live embedded Prefect servers of this session's PREFECT_HOME (Linux /proc)."""
+    wanted = {b"PREFECT__SERVER_EPHEMERAL=1", f"PREFECT_HOME={os.environ['PREFECT_HOME']}".encode()}
+    found = []
+    for process in Path("/proc").glob("[0-9]*"):
+        try:
+            environment = set((process / "environ").read_bytes().split(b"\0"))
+        except OSError:
+            continue
+        if wanted <= environment:
+            found.append(int(process.name))
+    return found
 
 
 @pytest.mark.parametrize(
@@ -61,6 +76,7 @@ def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path, m
     assert result.returncode == 0, output
     assert "Traceback" not in output and "ERROR" not in output and "database is locked" not in output
     assert "Samples per dataset:" in result.stdout and "llara-data sql" in result.stdout
+    assert not embedded_servers()  # the server the run started stopped with it
     assert (tmp_path / "warehouse" / "data" / "llara.duckdb").is_file()
     by_url = f"file://{tmp_path}/warehouse/data"  # a file:// URL is the local directory
     sql = llara(
@@ -76,3 +92,19 @@ def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path, m
     lines = sql.stdout.strip().splitlines()
     assert lines[0] == "dataset,n" and [line.split(",")[0] for line in lines[1:]] == sorted(DATASETS)
     assert all(int(line.split(",")[1]) > 0 for line in lines[1:])
+
+
+def test_the_embedded_server_dies_with_a_run_killed_outright(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.delenv("PREFECT_API_URL")
+    args = ["run", "--episodes-per-task", "50", "--audit", "0", "--warehouse", str(tmp_path / "wh")]
+    process = subprocess.Popen([CLI, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy())
+    deadline = time.monotonic() + 120
+    while not embedded_servers() and process.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert embedded_servers(), "the run started no embedded server"
+    process.kill()  # SIGKILL: no atexit, no signal handler; only the parent-death signal is left
+    process.wait(timeout=30)
+    deadline = time.monotonic() + 30
+    while embedded_servers() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not embedded_servers(), "the embedded server outlived the killed run"

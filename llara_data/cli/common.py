@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, TypeVar
 
 from llara_data import storage
+from llara_data.cli import embedded_server
+from llara_data.cli.embedded_server import EmbeddedServer
 from llara_data.config import ConfigError, RunConfig
 
 if TYPE_CHECKING:
@@ -129,6 +131,20 @@ def prepare_prefect() -> str:
     return "  prefect   starting the embedded server (a few seconds)"
 
 
+def start_embedded_server() -> EmbeddedServer | None:
+    """Start Prefect's embedded server now, unless a server is configured: it boots while the
+    command imports the flows (`embedded_server`). Call after `prepare_prefect`."""
+    if os.environ.get("PREFECT_API_URL") or _prefect_profile_sets("PREFECT_API_URL"):
+        return None
+    return embedded_server.start()
+
+
+def wait_for_prefect(server: EmbeddedServer | None) -> None:
+    """Wait until the embedded server (if this command started one) answers."""
+    if server is not None:
+        server.wait_ready(float(os.environ.get(STARTUP_TIMEOUT[0]) or _prefect_profile_sets(STARTUP_TIMEOUT[0]) or 240))
+
+
 def _prefect_profile_sets(key: str) -> str | None:
     """The value the user's active Prefect profile gives `key`, if any (read without
     importing Prefect, whose settings are fixed once it is imported)."""
@@ -182,6 +198,7 @@ def _stop_children() -> None:
     with contextlib.suppress(Exception):
         if workers is not None:
             workers.stop_now()
+    embedded_server.stop_all()
     server_class = getattr(sys.modules.get("prefect.server.api.server"), "SubprocessASGIServer", None)
     for instance in list(getattr(server_class, "_instances", {}).values()):
         process = getattr(instance, "server_process", None)

@@ -25,7 +25,17 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from llara_data.cli.common import RUN_FAILED, Command, checked_config, fail, prepare_prefect, report_failure, split_csv
+from llara_data.cli.common import (
+    RUN_FAILED,
+    Command,
+    checked_config,
+    fail,
+    prepare_prefect,
+    report_failure,
+    split_csv,
+    start_embedded_server,
+    wait_for_prefect,
+)
 from llara_data.config import CORES, DEFAULT_WAREHOUSE
 
 if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-data --help` stays quick
@@ -131,6 +141,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         sys.path.insert(0, os.getcwd())
     config = checked_config(lambda: validate(_config(args)))
     server_line = prepare_prefect()
+    server = start_embedded_server()  # boots while the flow is imported
     from llara_data_flows.evaluate import run_evaluation
 
     seeds = eval_seeds(config.seed, config.episodes)
@@ -142,6 +153,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     print(server_line, flush=True)
     try:
+        wait_for_prefect(server)
         report = run_evaluation(config)
     except WarehouseBusy as exc:
         fail(str(exc))

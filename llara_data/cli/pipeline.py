@@ -7,6 +7,7 @@ warehouse's writer lock before Prefect starts, and print the flow's `RunSummary`
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from dataclasses import fields, replace
 from pathlib import Path
@@ -20,6 +21,8 @@ from llara_data.cli.common import (
     prepare_prefect,
     report_failure,
     split_csv,
+    start_embedded_server,
+    wait_for_prefect,
 )
 from llara_data.config import (
     CORES,
@@ -185,26 +188,34 @@ def _header(config: RunConfig, command: str) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """Check the input, take the warehouse, then run the flow and print its summary."""
+    """Check the input, take the warehouse, then run the flow and print its summary. The
+    embedded server (if the run needs one) starts once the warehouse is taken, and boots
+    while the flows are imported."""
     from llara_data.warehouse.manifest import writer_lock
 
     config = run_config(args)
     _break_stale_lock(args, config.warehouse)
     server_line = prepare_prefect()
-    from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
+    with contextlib.ExitStack() as held:
+        try:
+            held.enter_context(writer_lock(config.warehouse, wait=getattr(args, "wait", False)))
+        except (WarehouseBusy, WarehouseFormatError) as exc:
+            fail(str(exc))
+        server = start_embedded_server()
+        from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
 
-    command = command_of(config)
-    try:
-        with writer_lock(config.warehouse, wait=getattr(args, "wait", False)):
+        command = command_of(config)
+        try:
             print(_header(config, command), flush=True)
             print(server_line, flush=True)
+            wait_for_prefect(server)
             summary = run_pipeline(config)
-    except (WarehouseBusy, WarehouseFormatError) as exc:
-        fail(str(exc))
-    except RunFailed as exc:
-        return report_failure(command, exc.__cause__, _left_behind(exc.recorded, exc.committed))
-    except Exception as exc:  # Prefect could not start, or an error before the flow ran
-        return report_failure(command, exc, _left_behind(recorded=False))
+        except (WarehouseBusy, WarehouseFormatError) as exc:
+            fail(str(exc))
+        except RunFailed as exc:
+            return report_failure(command, exc.__cause__, _left_behind(exc.recorded, exc.committed))
+        except Exception as exc:  # Prefect could not start, or an error before the flow ran
+            return report_failure(command, exc, _left_behind(recorded=False))
     print()
     print("\n".join(summary.lines()))
     if config.source not in ("sim", "warehouse") and not summary.usable:
