@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from llara_data.warehouse.sql import query
+from llara_data.warehouse.sql import queries
 
 SECTIONS: dict[str, str] = {
     "episodes per task and partition": """
@@ -54,7 +54,8 @@ class Section:
 
 def composition(warehouse: str | Path) -> list[Section]:
     """Every section of the report, in order."""
-    return [Section(title, *query(warehouse, sql)) for title, sql in SECTIONS.items()]
+    answers = queries(warehouse, list(SECTIONS.values()))
+    return [Section(title, *answer) for title, answer in zip(SECTIONS, answers, strict=True)]
 
 
 def to_markdown(sections: list[Section]) -> str:

@@ -18,7 +18,7 @@ import csv
 import io
 import json
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TextIO
@@ -83,37 +83,57 @@ def connect(warehouse: str | Path) -> duckdb.DuckDBPyConnection:
     return con
 
 
+def _execute(con: duckdb.DuckDBPyConnection, sql: str) -> duckdb.DuckDBPyConnection:
+    """Run a reading statement (the last, if several) on `con`; errors are SqlError."""
+    statements = _reading_statements(sql)
+    try:
+        for statement in statements[:-1]:
+            con.execute(statement)
+        return con.execute(statements[-1])
+    except duckdb.Error as exc:
+        raise SqlError(_one_line(str(exc))) from None
+
+
+def _batches(result: duckdb.DuckDBPyConnection, batch_rows: int) -> Iterator[list[Row]]:
+    try:
+        while rows := result.fetchmany(batch_rows):
+            yield rows
+    except duckdb.Error as exc:
+        raise SqlError(_one_line(str(exc))) from None
+
+
 @contextmanager
 def stream(warehouse: str | Path, sql: str, batch_rows: int = BATCH_ROWS) -> Iterator[tuple[list[str], Iterator[list[Row]]]]:
     """(columns, batches of rows) of a reading statement (the last, if several), fetched a
     batch at a time so a result of any size runs in flat memory; errors are SqlError."""
-    statements = _reading_statements(sql)
+    _reading_statements(sql)  # refused before the warehouse is opened
     con = connect(warehouse)
     try:
-        try:
-            for statement in statements[:-1]:
-                con.execute(statement)
-            result = con.execute(statements[-1])
-        except duckdb.Error as exc:
-            raise SqlError(_one_line(str(exc))) from None
-        columns = [d[0] for d in result.description or []]
-
-        def batches() -> Iterator[list[Row]]:
-            try:
-                while rows := result.fetchmany(batch_rows):
-                    yield rows
-            except duckdb.Error as exc:
-                raise SqlError(_one_line(str(exc))) from None
-
-        yield columns, batches()
+        result = _execute(con, sql)
+        yield [d[0] for d in result.description or []], _batches(result, batch_rows)
     finally:
         con.close()
 
 
 def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[Row]]:
     """Run a reading statement and hold its (small) result; anything else is refused."""
-    with stream(warehouse, sql) as (columns, batches):
-        return columns, [row for batch in batches for row in batch]
+    return queries(warehouse, [sql])[0]
+
+
+def queries(warehouse: str | Path, sqls: Sequence[str]) -> list[tuple[list[str], list[Row]]]:
+    """`query` for several statements over one connection, so the views are made once."""
+    for sql in sqls:
+        _reading_statements(sql)
+    con = connect(warehouse)
+    try:
+        out = []
+        for sql in sqls:
+            result = _execute(con, sql)
+            columns = [d[0] for d in result.description or []]
+            out.append((columns, [row for batch in _batches(result, BATCH_ROWS) for row in batch]))
+        return out
+    finally:
+        con.close()
 
 
 def statement_text(statement: str | None, file: Path | None, stdin: TextIO | None = None) -> str:
