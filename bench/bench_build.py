@@ -63,20 +63,19 @@ def _tree(pid: int) -> list[int]:
     return out
 
 
-def _memory_kib(pid: int) -> tuple[int, int]:
-    """Summed (PSS, RSS) in KiB over the process tree of `pid`."""
-    pss = rss = 0
-    for p in _tree(pid):
-        try:
-            with open(f"/proc/{p}/smaps_rollup") as f:
-                for line in f:
-                    if line.startswith("Pss:"):
-                        pss += int(line.split()[1])
-                    elif line.startswith("Rss:"):
-                        rss += int(line.split()[1])
-        except OSError:
-            continue
-    return pss, rss
+def _memory_kib(pid: int) -> tuple[int, int, int]:
+    """One process's (PSS, anonymous PSS, RSS) in KiB, from /proc/PID/smaps_rollup: the
+    anonymous part is its heap and stacks, what grows when a process keeps more objects."""
+    pss = anon = rss = 0
+    with open(f"/proc/{pid}/smaps_rollup") as f:
+        for line in f:
+            if line.startswith("Pss:"):
+                pss = int(line.split()[1])
+            elif line.startswith("Pss_Anon:"):
+                anon = int(line.split()[1])
+            elif line.startswith("Rss:"):
+                rss = int(line.split()[1])
+    return pss, anon, rss
 
 
 def _cpu_ticks(pid: int) -> int:
@@ -86,10 +85,14 @@ def _cpu_ticks(pid: int) -> int:
     return int(fields[11]) + int(fields[12])
 
 
+def _argv(pid: int) -> list[str]:
+    with open(f"/proc/{pid}/cmdline", "rb") as f:
+        return [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
+
+
 def _process_name(pid: int) -> str:
     """A short role for a process of the run: the module or script it runs."""
-    with open(f"/proc/{pid}/cmdline", "rb") as f:
-        argv = [a.decode(errors="replace") for a in f.read().split(b"\0") if a]
+    argv = _argv(pid)
     text = " ".join(argv[1:])
     for role in ("forkserver", "resource_tracker", "uvicorn", "prefect", "llara_data.cli"):
         if role in text:
@@ -97,9 +100,36 @@ def _process_name(pid: int) -> str:
     return (argv[-1] if argv else "?")[:40]
 
 
+def _roles(root: int, tree: list[int], names: dict[int, str], parents: dict[int, int]) -> dict[int, str]:
+    """Each process's role by command line and parent: "cli" (the command itself), "prefect
+    server", "forkserver", "worker-1", "worker-2", ... (the forkserver's children, numbered in
+    the order they were first seen; pool workers share the forkserver's command line)."""
+    roles: dict[int, str] = {}
+    workers = sorted(p for p in names if names.get(parents.get(p, -1)) == "forkserver")
+    for p in tree:
+        name = names.get(p, "?")
+        if p == root:
+            roles[p] = "cli"
+        elif p in workers:
+            roles[p] = f"worker-{workers.index(p) + 1}"
+        elif name in ("uvicorn", "prefect"):
+            roles[p] = "prefect server"
+        else:
+            roles[p] = name
+    return roles
+
+
+def _parent(pid: int) -> int:
+    with open(f"/proc/{pid}/stat") as f:
+        return int(f.read().rsplit(")", 1)[1].split()[1])
+
+
 class MemorySampler(threading.Thread):
-    """Samples the process tree until stopped: the peaks of its summed memory, and each
-    process's CPU time as last seen (so the sum misses at most an interval per process)."""
+    """Samples the process tree until stopped: the peaks of its summed memory, each process
+    role's own peak (which process grows), a timeline of PSS by role, and each process's CPU
+    time as last seen (so the sum misses at most an interval per process)."""
+
+    TIMELINE_POINTS = 40  # the timeline kept in the result, spread evenly over the run
 
     def __init__(self, pid: int, interval: float = 0.25) -> None:
         super().__init__(daemon=True)
@@ -107,21 +137,39 @@ class MemorySampler(threading.Thread):
         self.peak_pss = self.peak_rss = self.max_processes = 0
         self.cpu_ticks: dict[int, int] = {}
         self.names: dict[int, str] = {}
+        self.parents: dict[int, int] = {}
+        self.peak_by_role: dict[str, dict[str, int]] = {}
+        self.timeline: list[tuple[float, dict[str, int]]] = []  # (wall-clock time, KiB by role)
+        self._start = time.time()
         self._done = threading.Event()
 
     def run(self) -> None:
         while not self._done.wait(self.interval):
-            pss, rss = _memory_kib(self.pid)
-            self.peak_pss, self.peak_rss = max(self.peak_pss, pss), max(self.peak_rss, rss)
             tree = _tree(self.pid)
             self.max_processes = max(self.max_processes, len(tree))
             for p in tree:
                 try:
                     self.cpu_ticks[p] = _cpu_ticks(p)
                     if p not in self.names:
-                        self.names[p] = _process_name(p)
+                        self.names[p], self.parents[p] = _process_name(p), _parent(p)
                 except (OSError, IndexError, ValueError):
                     continue
+            roles = _roles(self.pid, tree, self.names, self.parents)
+            pss_total = rss_total = 0
+            sample: dict[str, int] = {}
+            for p in tree:
+                try:
+                    pss, anon, rss = _memory_kib(p)
+                except OSError:
+                    continue
+                pss_total, rss_total = pss_total + pss, rss_total + rss
+                role = roles.get(p, "?")
+                sample[role] = sample.get(role, 0) + pss
+                peak = self.peak_by_role.setdefault(role, {"pss": 0, "pss_anon": 0, "rss": 0})
+                for key, value in (("pss", pss), ("pss_anon", anon), ("rss", rss)):
+                    peak[key] = max(peak[key], value)
+            self.peak_pss, self.peak_rss = max(self.peak_pss, pss_total), max(self.peak_rss, rss_total)
+            self.timeline.append((time.time(), sample))
 
     def cpu_by_role(self) -> dict[str, float]:
         """CPU seconds summed by process role (its command line, shortened)."""
@@ -130,6 +178,33 @@ class MemorySampler(threading.Thread):
             role = self.names.get(p, "?")
             roles[role] = roles.get(role, 0.0) + ticks / os.sysconf("SC_CLK_TCK")
         return {k: round(v, 1) for k, v in sorted(roles.items(), key=lambda kv: -kv[1])}
+
+    def peaks_mib(self) -> dict[str, dict[str, float]]:
+        """Per role, the peak of its own PSS, anonymous PSS and RSS (each at its own moment)."""
+        return {
+            role: {k: round(v / 1024, 1) for k, v in peak.items()}
+            for role, peak in sorted(self.peak_by_role.items(), key=lambda kv: -kv[1]["pss"])
+        }
+
+    def timeline_mib(self) -> list[dict[str, float]]:
+        """About TIMELINE_POINTS samples spread over the run: seconds since start, PSS by role."""
+        step = max(1, len(self.timeline) // self.TIMELINE_POINTS)
+        points = self.timeline[::step]
+        if self.timeline and points[-1] is not self.timeline[-1]:
+            points.append(self.timeline[-1])
+        return [
+            {"s": round(t - self._start, 1), **{r: round(v / 1024, 1) for r, v in sorted(sample.items())}} for t, sample in points
+        ]
+
+    def peaks_between(self, start: float, end: float) -> dict[str, float]:
+        """Between two wall-clock times (e.g. a stage's span): the peak of the summed PSS and
+        each role's peak PSS, in MiB."""
+        window = [sample for t, sample in self.timeline if start <= t <= end]
+        peaks = {"summed": max((sum(sample.values()) for sample in window), default=0)}
+        for sample in window:
+            for role, kib in sample.items():
+                peaks[role] = max(peaks.get(role, 0), kib)
+        return {role: round(kib / 1024, 1) for role, kib in peaks.items()}
 
     def stop(self) -> None:
         self._done.set()
@@ -158,7 +233,10 @@ def run_cli(args: list[str], prefect_home: Path) -> dict[str, Any]:
         "cpu_seconds_by_role": sampler.cpu_by_role(),
         "peak_pss_mib_summed": round(sampler.peak_pss / 1024, 1),
         "peak_rss_mib_summed": round(sampler.peak_rss / 1024, 1),
+        "peak_mib_by_role": sampler.peaks_mib(),
+        "pss_mib_timeline": sampler.timeline_mib(),
         "max_processes": sampler.max_processes,
+        "sampler": sampler,
     }
 
 
@@ -166,9 +244,9 @@ def _time(text: str) -> float:
     return datetime.fromisoformat(text).timestamp()
 
 
-def prefect_timings(prefect_home: Path) -> tuple[dict[str, dict[str, float]], float]:
+def prefect_timings(prefect_home: Path) -> tuple[dict[str, dict[str, float]], tuple[float, float]]:
     """Per stage: span (first start to last end), summed task seconds and task count; and
-    the flow run's own seconds. Read from the run's Prefect database."""
+    the flow run's own start and end (wall-clock). Read from the run's Prefect database."""
     db = sqlite3.connect(f"file:{prefect_home / 'prefect.db'}?mode=ro", uri=True)
     try:
         flows = db.execute(
@@ -191,7 +269,7 @@ def prefect_timings(prefect_home: Path) -> tuple[dict[str, dict[str, float]], fl
         entry["first_start"], entry["last_end"] = min(entry["first_start"], s), max(entry["last_end"], e)
         entry["task_seconds"] += e - s
         entry["tasks"] += 1
-    return stages, _time(flows[0][2]) - _time(flows[0][1])
+    return stages, (_time(flows[0][1]), _time(flows[0][2]))
 
 
 def _simulate(job: tuple[str, int, str]) -> tuple[str, int, bool, float]:
@@ -283,7 +361,12 @@ def main() -> None:
         run_cli([*warm, "--workers", "1", "--warehouse", str(Path(tmp) / "warm-up")], prefect_home)
         run = run_cli(cli_args, prefect_home)
         load_after_run = os.getloadavg()
-        stages, flow_seconds = prefect_timings(prefect_home)
+        stages, (flow_start, flow_end) = prefect_timings(prefect_home)
+        flow_seconds = flow_end - flow_start
+        sampler = run.pop("sampler")
+        windows = {"before the flow": (0.0, flow_start)}
+        windows |= {name: (stage["first_start"], stage["last_end"]) for name, stage in stages.items()}
+        windows["after the flow"] = (flow_end, float("inf"))
         _, rows = query(str(warehouse), "SELECT task, seed, partition, success FROM episodes ORDER BY task, seed")
         mcap_bytes = sum(p.stat().st_size for p in (warehouse / "mcap").rglob("*.mcap"))
         episodes = len(rows)
@@ -312,6 +395,11 @@ def main() -> None:
             "mcap_kb_per_episode": round(mcap_bytes / episodes / 1000, 1),
             "peak_pss_mib_summed": run["peak_pss_mib_summed"],
             "peak_rss_mib_summed": run["peak_rss_mib_summed"],
+            # each role's own peak (the summed peak is one moment; these may be different ones)
+            "peak_mib_by_role": run["peak_mib_by_role"],
+            # while each stage ran (stages overlap: collect and annotate): which one holds the peak
+            "peak_pss_mib_by_stage": {name: sampler.peaks_between(*span) for name, span in windows.items()},
+            "pss_mib_timeline": run["pss_mib_timeline"],
             "max_processes": run["max_processes"],
             "summary_tail": run["output_tail"],
         }

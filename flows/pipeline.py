@@ -158,7 +158,7 @@ def pipeline(config: RunConfig) -> RunSummary:
     summary = RunSummary(command=command_of(config), run_id=config.run_id, warehouse=warehouse)
     attempt = new_attempt()
     work = Work()
-    with writer_lock(warehouse), worker_processes(config.workers if config.runner == "local" else 1):
+    with writer_lock(warehouse):
         try:
             episode_ids = _produce(config, warehouse, attempt, summary, work, logger)
             empty_import = config.source not in ("sim", "warehouse") and not summary.usable
@@ -220,26 +220,31 @@ def _counts(summary: RunSummary) -> dict[str, int]:
 def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger) -> list[str]:
     """collect (or import, or the warehouse's parts) -> annotate -> generate -> mix, writing the
     attempt's files and skipping units whose inputs are unchanged. Returns the episode ids
-    the run worked on (what its audit samples from)."""
+    the run worked on (what its audit samples from).
+
+    The worker processes live only as long as the stages that use them: they end before the
+    mix, so the memory they hold from generating is not held while the mix, publish, report
+    and audit run in this process."""
     submitted: dict[str, PrefectFuture] = {}
-    if config.source == "sim":
-        units, submitted = _collect(config, warehouse, attempt, summary, logger)
-    elif config.source == "warehouse":
-        units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
-    else:
-        units = _import(config, warehouse, attempt, summary, logger)
-    if config.stage == "generate":
-        keys = annotated_parts(warehouse)
-        summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
-    else:
-        keys = _annotate(units, config, warehouse, attempt, summary, work, logger, submitted)
-    if keys and config.datasets:
-        generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
-        if any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets):
-            mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
-            summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
-            work.add(mix_work)
-            Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
+    with worker_processes(config.workers if config.runner == "local" else 1):
+        if config.source == "sim":
+            units, submitted = _collect(config, warehouse, attempt, summary, logger)
+        elif config.source == "warehouse":
+            units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
+        else:
+            units = _import(config, warehouse, attempt, summary, logger)
+        if config.stage == "generate":
+            keys = annotated_parts(warehouse)
+            summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
+        else:
+            keys = _annotate(units, config, warehouse, attempt, summary, work, logger, submitted)
+        if keys and config.datasets:
+            generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
+    if keys and config.datasets and any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets):
+        mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
+        summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
+        work.add(mix_work)
+        Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
     summary.skipped = work.skipped
     return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])]
 

@@ -73,8 +73,8 @@ def _wait_then_exit(run: int) -> None:
 
 @contextmanager
 def worker_processes(workers: int) -> Iterator[None]:
-    """For the duration of a run: `workers` processes that `call` sends work to (none for
-    one worker: work then runs in the task's own thread)."""
+    """While the stages that use them run: `workers` processes that `call` sends work to
+    (none for one worker: work then runs in the task's own thread)."""
     global _pool
     if workers <= 1 or _pool is not None:
         yield

@@ -23,7 +23,9 @@ from llara_data.audit.recording import AuditEpisode, dataset_sort_key, write_aud
 from llara_data.ids import stable_id, stable_seed
 from llara_data.record import read_episode
 from llara_data.warehouse.layout import audit_path, mcap_path
+from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import read_table
+from llara_data.warehouse.tables import SCHEMAS
 
 DEFAULT_EPISODES = 3  # the sample size when neither a count nor an id is asked for
 MIN_ID_PREFIX = 4  # shortest id prefix accepted for --episode, as git takes short hashes
@@ -158,6 +160,31 @@ def _read(warehouse: str | Path, name: str, attempt: str | None) -> pa.Table:
     return read_table(warehouse, name, attempt=attempt) if attempt else read_table(warehouse, name)
 
 
+def _read_of(
+    warehouse: str | Path,
+    name: str,
+    attempt: str | None,
+    columns: list[str] | None = None,
+    episode_ids: Sequence[str] | None = None,
+    datasets: Sequence[str] | None = None,
+) -> pa.Table:
+    """As `_read`, but file by file keeping only some columns, or the rows of some episodes
+    (and datasets): a run audits a few episodes, and its tables grow with every episode, so
+    memory stays one file's whatever the warehouse's size (same rows, same order)."""
+    kept = []
+    for f in files_as_of(warehouse, name, attempt):
+        table = storage.read_parquet(f, schema=SCHEMAS[name], partitioning=None, columns=columns)
+        if episode_ids is not None:
+            table = table.filter(pc.is_in(table["episode_id"], value_set=pa.array(list(episode_ids), pa.string())))
+        if datasets is not None:
+            table = table.filter(pc.is_in(table["dataset"], value_set=pa.array(list(datasets), pa.string())))
+        kept.append(table)
+    if not kept:
+        empty = SCHEMAS[name].empty_table()
+        return empty.select(columns) if columns else empty
+    return pa.concat_tables(kept)
+
+
 def _rows_by_episode(table: pa.Table, ids: Sequence[str]) -> dict[str, list[dict]]:
     """The table's rows of the given episodes, grouped by episode id (filtered in Arrow first,
     so a large table is never turned into Python objects whole)."""
@@ -232,13 +259,12 @@ def audit_warehouse(
     ids = [e["episode_id"] for e in chosen]
     all_there_are = len(chosen) < len(resolve_ids(rows, episode_ids, warehouse)) + episodes
 
-    conversations = _read(warehouse, "conversations", attempt)
-    wanted_datasets = _check_datasets(conversations, datasets, warehouse)
-    if wanted_datasets is not None:
-        conversations = conversations.filter(pc.is_in(conversations["dataset"], value_set=pa.array(wanted_datasets, pa.string())))
+    present = _read_of(warehouse, "conversations", attempt, ["dataset"]) if datasets else None
+    wanted_datasets = _check_datasets(present, datasets, warehouse)
+    conversations = _read_of(warehouse, "conversations", attempt, episode_ids=ids, datasets=wanted_datasets)
     talks = _rows_by_episode(conversations, ids)
-    boxes = _rows_by_episode(_read(warehouse, "boxes", attempt), ids)
-    actions = _rows_by_episode(_read(warehouse, "actions", attempt), ids)
+    boxes = _rows_by_episode(_read_of(warehouse, "boxes", attempt, episode_ids=ids), ids)
+    actions = _rows_by_episode(_read_of(warehouse, "actions", attempt, episode_ids=ids), ids)
     files = {e["episode_id"]: _mcap_file(warehouse, e) for e in chosen}  # all checked before writing
 
     samples: dict[str, int] = {}
@@ -273,9 +299,9 @@ def audit_warehouse(
     )
 
 
-def _check_datasets(conversations: pa.Table, datasets: Sequence[str] | None, warehouse: str | Path) -> list[str] | None:
+def _check_datasets(conversations: pa.Table | None, datasets: Sequence[str] | None, warehouse: str | Path) -> list[str] | None:
     """The dataset filter, checked against the datasets the warehouse holds (None: no filter)."""
-    if datasets is None:
+    if datasets is None or conversations is None:
         return None
     names = [d.strip() for d in datasets if d.strip()]
     if not names:
