@@ -115,11 +115,20 @@ def read_text(loc: str) -> str:
     return read_bytes(loc).decode()
 
 
-def read_parquet(loc: str, **options: object) -> pa.Table:
-    """One Parquet file as a table (`options` as for `pyarrow.parquet.read_table`)."""
+def read_parquet(loc: str, schema: pa.Schema | None = None, columns: list[str] | None = None, **options: object) -> pa.Table:
+    """One Parquet file as a table of `schema` (`options` as for `pyarrow.parquet.read_table`).
+
+    A local file written with `schema` itself is read directly, without pyarrow's dataset
+    layer, whose set-up costs a few times more than reading a shard's small file; any other
+    file (one written before a column was added, say) goes through it, which fills what is
+    missing with nulls."""
     if is_remote(loc):
-        return pq.read_table(_path(loc), filesystem=filesystem(loc), **options)
-    return pq.read_table(loc, **options)
+        return pq.read_table(_path(loc), filesystem=filesystem(loc), schema=schema, columns=columns, **options)
+    if schema is not None:
+        with pq.ParquetFile(loc) as file:
+            if file.schema_arrow.equals(schema):
+                return file.read(columns=columns)
+    return pq.read_table(loc, schema=schema, columns=columns, **options)
 
 
 def umask() -> int:

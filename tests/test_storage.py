@@ -141,3 +141,19 @@ def test_the_writer_lock_at_a_url_is_an_object_naming_its_holder(url: str) -> No
 def test_layout_locations_follow_the_warehouse(url: str, tmp_path: Path) -> None:
     assert mcap_path(url, "rotate", "e1") == storage.location(url) + "/mcap/rotate/e1.mcap"
     assert mcap_path(tmp_path, "rotate", "e1") == str(tmp_path / "mcap" / "rotate" / "e1.mcap")
+
+
+def test_a_file_of_an_older_schema_reads_with_the_missing_columns_null(tmp_path: Path) -> None:
+    new = pa.schema([("episode_id", pa.string()), ("n_steps", pa.int32()), ("image_format", pa.string())])
+    old, current = tmp_path / "old.parquet", tmp_path / "current.parquet"
+    pq.write_table(pa.table({"episode_id": ["a", "b"], "n_steps": pa.array([1, 2], pa.int32())}), old)
+    row = {"episode_id": ["c"], "n_steps": pa.array([3], pa.int32()), "image_format": ["jpeg"]}
+    pq.write_table(pa.table(row, schema=new), current)
+    assert storage.read_parquet(str(old), schema=new).to_pylist() == [
+        {"episode_id": "a", "n_steps": 1, "image_format": None},
+        {"episode_id": "b", "n_steps": 2, "image_format": None},
+    ]
+    for path in (old, current):  # the direct read and pyarrow's dataset read agree
+        for columns in (None, ["n_steps"]):
+            direct = storage.read_parquet(str(path), schema=new, columns=columns)
+            assert direct.equals(pq.read_table(path, schema=new, columns=columns, partitioning=None))
