@@ -29,6 +29,7 @@ from llara_data.datasets.samples import TRAJECTORY
 from llara_data.ids import stable_seed
 from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import write_rows
+from llara_data.warehouse.tables import SCHEMAS
 
 CONFIGS: dict[str, tuple[tuple[str, ...], bool]] = {
     "A": (("loc", "det"), False),
@@ -96,17 +97,20 @@ def mixtures(
     for main, main_ids in mains.items():
         for config, (aux, trajectory_only) in configs.items():
             parts = [main_ids] + [_sorted(prefixes[d, trajectory_only][: int(ratios.get(d, 1.0) * len(main_ids))]) for d in aux]
-            n = sum(len(p) for p in parts)
-            yield pa.table(
-                {
-                    "config": pa.array([f"{main}+{config}"] * n, pa.string()),
-                    "sample_id": pa.concat_arrays(parts),
-                    "dataset": pa.array(
-                        [name for name, p in zip([main, *aux], parts, strict=True) for _ in range(len(p))], pa.string()
-                    ),
-                    "run_id": pa.array([run_id] * n, pa.string()),
-                }
-            )
+            yield _table(f"{main}+{config}", dict(zip([main, *aux], parts, strict=True)), run_id)
+
+
+def _table(config: str, parts: Mapping[str, pa.Array], run_id: str) -> pa.Table:
+    """One config's rows built column by column in Arrow: no Python object per row, so a
+    mixture costs a few bytes per sample rather than a dict of strings."""
+    n = sum(len(ids) for ids in parts.values())
+    columns = {
+        "config": pa.repeat(pa.scalar(config, pa.string()), n),
+        "sample_id": pa.concat_arrays(list(parts.values())),
+        "dataset": pa.concat_arrays([pa.repeat(pa.scalar(d, pa.string()), len(ids)) for d, ids in parts.items()]),
+        "run_id": pa.repeat(pa.scalar(run_id, pa.string()), n),
+    }
+    return pa.Table.from_arrays(list(columns.values()), schema=SCHEMAS["mixtures"])
 
 
 def part_of(config: str) -> str:
@@ -122,6 +126,6 @@ def write_mixtures(
     counts: dict[str, int] = {}
     for table in mixtures(warehouse_index(warehouse, attempt), seed, run_id, ratios):
         config = table["config"][0].as_py()
-        write_rows(warehouse, "mixtures", table.to_pylist(), part_of(config), attempt)
+        write_rows(warehouse, "mixtures", table, part_of(config), attempt)
         counts[config] = table.num_rows
     return counts

@@ -33,7 +33,7 @@ def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int, durable: 
 def write_rows(
     warehouse: str | Path,
     name: str,
-    rows: Iterable[Mapping[str, Any]],
+    rows: Iterable[Mapping[str, Any]] | pa.Table,
     part: str,
     attempt: str | None = None,
     empty_partition: tuple[str, ...] = (),
@@ -47,7 +47,8 @@ def write_rows(
     unit supersedes the file it wrote before.
     """
     schema = with_hf_features(SCHEMAS[name])
-    table = pa.Table.from_pylist(list(rows), schema=schema)
+    # a table already in Arrow is written as is: no Python object per row
+    table = rows.cast(schema) if isinstance(rows, pa.Table) else pa.Table.from_pylist(list(rows), schema=schema)
     keys = PARTITIONS.get(name, ())
     groups: dict[tuple[str, ...], pa.Table] = {}
     if keys and table.num_rows:
