@@ -150,7 +150,7 @@ class MemorySampler(threading.Thread):
             for p in tree:
                 try:
                     self.cpu_ticks[p] = _cpu_ticks(p)
-                    if p not in self.names:
+                    if self.names.get(p, "?") in ("?", "llara_data.cli"):  # a child seen before its exec: look again
                         self.names[p], self.parents[p] = _process_name(p), _parent(p)
                 except (OSError, IndexError, ValueError):
                     continue
@@ -291,7 +291,11 @@ def simulation_floor(jobs: list[tuple[str, int, str]], workers: int) -> tuple[fl
     return seconds, {(t, s): ok for t, s, ok, _ in results}, sum(r[3] for r in results)
 
 
-def stage_table(stages: dict[str, dict[str, float]], episodes: int, total: float) -> dict[str, dict[str, float]]:
+def stage_table(
+    stages: dict[str, dict[str, float]], episodes: int, total: float, flow_start: float
+) -> dict[str, dict[str, float]]:
+    """Per stage: its span, share and per-episode cost, and when it ran (seconds from the flow
+    run's start), which shows the stages that overlap and the gaps between them."""
     table = {}
     for name in [s for s in STAGES if s in stages] + sorted(set(stages) - set(STAGES)):
         entry = stages[name]
@@ -302,6 +306,8 @@ def stage_table(stages: dict[str, dict[str, float]], episodes: int, total: float
             "share": round(span / total, 3),
             "task_seconds_summed": round(entry["task_seconds"], 2),
             "tasks": int(entry["tasks"]),
+            "from_s": round(entry["first_start"] - flow_start, 2),
+            "to_s": round(entry["last_end"] - flow_start, 2),
         }
     return table
 
@@ -391,7 +397,7 @@ def main() -> None:
             "cpu_seconds_by_role": run["cpu_seconds_by_role"],
             "flow_seconds": round(flow_seconds, 2),
             "outside_flow_seconds": round(total - flow_seconds, 2),
-            "stages": stage_table(stages, episodes, total),
+            "stages": stage_table(stages, episodes, total, flow_start),
             "mcap_kb_per_episode": round(mcap_bytes / episodes / 1000, 1),
             "peak_pss_mib_summed": run["peak_pss_mib_summed"],
             "peak_rss_mib_summed": run["peak_rss_mib_summed"],

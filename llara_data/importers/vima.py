@@ -56,7 +56,7 @@ from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Action, Episode, Ob
 from llara_data.importers.results import IMPORT_PARTITION, Imported, ImportResult, ImportSummary, Rejected, record_results
 from llara_data.importers.safe_pickle import UnsafePickleError, safe_loads
 from llara_data.importers.zip_archive import ZipEntry, ZipMemberError, list_members, read_member
-from llara_data.record.encoded import EncodedView, check_jpeg
+from llara_data.record.encoded import EncodedView, UnreadableImage, verify_jpeg
 from llara_data.record.layout import JPEG_FORMAT
 
 SOURCE = "vima"
@@ -330,23 +330,22 @@ class _EpisodeLoader:
 
     def image(self, name: str, shape: tuple[int, int]) -> tuple[bytes, bool]:
         """A frame's bytes, which must be a readable JPEG or PNG of its mask's size, and
-        whether they are an RGB JPEG that can be kept as it is."""
+        whether they are an RGB JPEG that can be kept as it is (opened once: header, then data)."""
         data = self.source.read(name)
         try:
             with Image.open(io.BytesIO(data), formats=["JPEG", "PNG"]) as image:
-                (width, height), kind, mode = image.size, image.format, image.mode
+                width, height = image.size
+                keep = image.format == "JPEG" and image.mode == "RGB"
+                if (height, width) == shape and keep:
+                    verify_jpeg(image)
+                elif (height, width) == shape:
+                    image.convert("RGB")
+        except UnreadableImage as exc:
+            raise VimaFormatError(f"{name}: {exc}") from None
         except (OSError, ValueError, Image.DecompressionBombError) as exc:
             raise VimaFormatError(f"{name}: not a readable JPEG or PNG image ({type(exc).__name__})") from None
         if (height, width) != shape:
             raise VimaFormatError(f"{name} is {width}x{height} pixels but its mask is {shape[1]}x{shape[0]}")
-        keep = kind == "JPEG" and mode == "RGB"
-        try:
-            if keep:
-                check_jpeg(data)
-            else:
-                decode_rgb(data)
-        except ValueError as exc:
-            raise VimaFormatError(f"{name}: {exc}") from None
         return data, keep
 
     def observations(self, segm: dict[str, np.ndarray], n_frames: int) -> list[Observation]:

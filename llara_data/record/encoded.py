@@ -58,20 +58,20 @@ def rgb_size(data: bytes, format: str) -> tuple[int, int] | None:
         return None
 
 
-def check_jpeg(data: bytes) -> tuple[int, int]:
-    """(height, width) of RGB JPEG bytes whose whole entropy-coded stream decodes; raises
-    ValueError otherwise. Decoding at 1/8 scale reads every block, so a truncated or
-    corrupt file fails here, at a fifth of the cost of decoding it."""
+class UnreadableImage(ValueError):
+    """Image bytes whose header reads but whose data does not decode."""
+
+
+def verify_jpeg(image: Image.Image) -> None:
+    """Decode an opened JPEG's whole entropy-coded stream at 1/8 scale, which reads every
+    block, so a truncated or corrupt file fails here at a fifth of the cost of decoding it;
+    raises UnreadableImage."""
+    width, height = image.size
     try:
-        with Image.open(io.BytesIO(data), formats=["JPEG"]) as image:
-            width, height = image.size
-            if image.mode != "RGB":
-                raise ValueError(f"a {image.mode} JPEG, not RGB")
-            image.draft("RGB", (max(1, width // 8), max(1, height // 8)))
-            image.load()
+        image.draft("RGB", (max(1, width // 8), max(1, height // 8)))
+        image.load()
     except _DECODE_ERRORS as exc:
-        raise ValueError(f"not a readable JPEG ({type(exc).__name__}: {exc})") from None
-    return height, width
+        raise UnreadableImage(f"not a readable JPEG ({type(exc).__name__}: {exc})") from None
 
 
 def decode(data: bytes, format: str, want: str) -> np.ndarray:
