@@ -245,8 +245,10 @@ def test_a_corrupt_zip_member_rejects_its_episode_only(dataset: Path, tmp_path: 
 
 
 def test_workers_import_from_one_zip(dataset: Path, tmp_path: Path) -> None:
-    sources, _ = find_vima_episodes([_zip(dataset, tmp_path / "vima.zip")])  # the parent has the zip open
-    with multiprocessing.get_context("fork").Pool(2) as pool:
+    sources, _ = find_vima_episodes([_zip(dataset, tmp_path / "vima.zip")])
+    # forkserver, as the pipeline's workers: forking this many-threaded test process can
+    # leave a child waiting forever on a lock another thread held at the fork
+    with multiprocessing.get_context("forkserver").Pool(2) as pool:
         summaries = pool.starmap(import_vima_sources, [(sources[i::2], tmp_path / "wh", "run") for i in range(2)])
     paths = sorted(p for s in summaries for p in s.mcap_paths)
     assert len(paths) == 4 and all(not s.rejects for s in summaries)
