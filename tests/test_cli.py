@@ -19,17 +19,18 @@ def llara(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run([CLI, *args], capture_output=True, text=True, cwd=cwd, env=os.environ.copy(), timeout=600)
 
 
-def embedded_servers() -> list[int]:
-    """The live embedded Prefect servers of this session's PREFECT_HOME (Linux /proc)."""
+def embedded_servers() -> set[int]:
+    """The live embedded Prefect servers of this session's PREFECT_HOME (Linux /proc); a
+    test compares them with those alive before it ran."""
     wanted = {b"PREFECT__SERVER_EPHEMERAL=1", f"PREFECT_HOME={os.environ['PREFECT_HOME']}".encode()}
-    found = []
+    found = set()
     for process in Path("/proc").glob("[0-9]*"):
         try:
             environment = set((process / "environ").read_bytes().split(b"\0"))
         except OSError:
             continue
         if wanted <= environment:
-            found.append(int(process.name))
+            found.add(int(process.name))
     return found
 
 
@@ -70,13 +71,14 @@ def test_unwritable_warehouse_is_refused_before_any_work(tmp_path: Path) -> None
 
 def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.delenv("PREFECT_API_URL")  # the README's way: Prefect's embedded server
+    before = embedded_servers()
     result = llara("run", "--episodes-per-task", "2", "--audit", "1", cwd=tmp_path)
     assert "starting the embedded server" in result.stdout
     output = result.stdout + result.stderr
     assert result.returncode == 0, output
     assert "Traceback" not in output and "ERROR" not in output and "database is locked" not in output
     assert "Samples per dataset:" in result.stdout and "llara-data sql" in result.stdout
-    assert not embedded_servers()  # the server the run started stopped with it
+    assert not embedded_servers() - before  # the server the run started stopped with it
     assert (tmp_path / "warehouse" / "data" / "llara.duckdb").is_file()
     by_url = f"file://{tmp_path}/warehouse/data"  # a file:// URL is the local directory
     sql = llara(
@@ -96,15 +98,16 @@ def test_a_default_run_from_the_console_is_clean_and_queryable(tmp_path: Path, m
 
 def test_the_embedded_server_dies_with_a_run_killed_outright(tmp_path: Path, monkeypatch) -> None:
     monkeypatch.delenv("PREFECT_API_URL")
+    before = embedded_servers()
     args = ["run", "--episodes-per-task", "50", "--audit", "0", "--warehouse", str(tmp_path / "wh")]
     process = subprocess.Popen([CLI, *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=os.environ.copy())
     deadline = time.monotonic() + 120
-    while not embedded_servers() and process.poll() is None and time.monotonic() < deadline:
+    while not embedded_servers() - before and process.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert embedded_servers(), "the run started no embedded server"
+    assert embedded_servers() - before, "the run started no embedded server"
     process.kill()  # SIGKILL: no atexit, no signal handler; only the parent-death signal is left
     process.wait(timeout=30)
     deadline = time.monotonic() + 30
-    while embedded_servers() and time.monotonic() < deadline:
+    while embedded_servers() - before and time.monotonic() < deadline:
         time.sleep(0.1)
-    assert not embedded_servers(), "the embedded server outlived the killed run"
+    assert not embedded_servers() - before, "the embedded server outlived the killed run"
