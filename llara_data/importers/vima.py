@@ -266,15 +266,6 @@ def _ordered_views(views: Iterable[str]) -> list[str]:
     return [v for v in VIEWS if v in names] + sorted(v for v in names if v not in VIEWS)
 
 
-def decode_rgb(data: bytes) -> np.ndarray:
-    """The RGB pixels of JPEG or PNG bytes, of whatever mode; ValueError if unreadable."""
-    try:
-        with Image.open(io.BytesIO(data), formats=["JPEG", "PNG"]) as image:
-            return np.asarray(image.convert("RGB"))
-    except (OSError, ValueError, SyntaxError, Image.DecompressionBombError) as exc:
-        raise ValueError(f"not a readable JPEG or PNG image ({type(exc).__name__})") from None
-
-
 def _channels_last(image: np.ndarray) -> np.ndarray:
     """A (3, H, W) image as (H, W, 3), one plane at a time: eight times faster than a
     contiguous copy of the transposed view, which walks the bytes with a stride of three."""
@@ -328,25 +319,26 @@ class _EpisodeLoader:
         except Exception as exc:  # noqa: BLE001 - corrupt bytes can fail anywhere in numpy or pickle; only data code runs
             raise VimaFormatError(f"{name}: truncated or corrupt pickle ({type(exc).__name__}: {exc})") from None
 
-    def image(self, name: str, shape: tuple[int, int]) -> tuple[bytes, bool]:
-        """A frame's bytes, which must be a readable JPEG or PNG of its mask's size, and
-        whether they are an RGB JPEG that can be kept as it is (opened once: header, then data)."""
+    def image(self, name: str, shape: tuple[int, int]) -> tuple[bytes, np.ndarray | None]:
+        """A frame's bytes, which must be a readable JPEG or PNG of its mask's size, and its
+        RGB pixels, or None for an RGB JPEG whose data was checked and can be kept as it is
+        (opened once: header, then data)."""
         data = self.source.read(name)
+        rgb = None
         try:
             with Image.open(io.BytesIO(data), formats=["JPEG", "PNG"]) as image:
                 width, height = image.size
-                keep = image.format == "JPEG" and image.mode == "RGB"
-                if (height, width) == shape and keep:
+                if (height, width) == shape and image.format == "JPEG" and image.mode == "RGB":
                     verify_jpeg(image)
                 elif (height, width) == shape:
-                    image.convert("RGB")
+                    rgb = np.asarray(image.convert("RGB"))
         except UnreadableImage as exc:
             raise VimaFormatError(f"{name}: {exc}") from None
         except (OSError, ValueError, Image.DecompressionBombError) as exc:
             raise VimaFormatError(f"{name}: not a readable JPEG or PNG image ({type(exc).__name__})") from None
         if (height, width) != shape:
             raise VimaFormatError(f"{name} is {width}x{height} pixels but its mask is {shape[1]}x{shape[0]}")
-        return data, keep
+        return data, rgb
 
     def observations(self, segm: dict[str, np.ndarray], n_frames: int) -> list[Observation]:
         """The frames with their masks. VIMA-Data's RGB JPEGs are kept as they are (decoding
@@ -356,14 +348,14 @@ class _EpisodeLoader:
         frames = {
             (t, view): self.image(f"rgb_{view}/{t}.jpg", masks.shape[1:]) for t in range(n_frames) for view, masks in segm.items()
         }
-        keep = all(kept for _, kept in frames.values())
+        keep = all(rgb is None for _, rgb in frames.values())
         observations = []
         for t in range(n_frames):
             views: dict[str, View] = {}
             for view, masks in segm.items():
-                data, _ = frames[t, view]
-                mask = masks[t]
-                views[view] = EncodedView(data, JPEG_FORMAT, mask, mask.shape) if keep else View(decode_rgb(data), mask)
+                data, rgb = frames[t, view]
+                frame = EncodedView(data, JPEG_FORMAT, masks[t], masks[t].shape)
+                views[view] = frame if keep else View(frame.rgb if rgb is None else rgb, masks[t])
             observations.append(Observation(views=views))
         return observations
 
