@@ -142,7 +142,8 @@ def start_embedded_server() -> EmbeddedServer | None:
 def wait_for_prefect(server: EmbeddedServer | None) -> None:
     """Wait until the embedded server (if this command started one) answers."""
     if server is not None:
-        server.wait_ready(float(os.environ.get(STARTUP_TIMEOUT[0]) or _prefect_profile_sets(STARTUP_TIMEOUT[0]) or 240))
+        key, default = STARTUP_TIMEOUT
+        server.wait_ready(float(os.environ.get(key) or _prefect_profile_sets(key) or default))
 
 
 def _prefect_profile_sets(key: str) -> str | None:
