@@ -83,9 +83,8 @@ def connect(warehouse: str | Path) -> duckdb.DuckDBPyConnection:
     return con
 
 
-def _execute(con: duckdb.DuckDBPyConnection, sql: str) -> duckdb.DuckDBPyConnection:
-    """Run a reading statement (the last, if several) on `con`; errors are SqlError."""
-    statements = _reading_statements(sql)
+def _execute(con: duckdb.DuckDBPyConnection, statements: list[duckdb.Statement]) -> duckdb.DuckDBPyConnection:
+    """Run checked reading statements on `con`, returning the last one's result; errors are SqlError."""
     try:
         for statement in statements[:-1]:
             con.execute(statement)
@@ -106,10 +105,10 @@ def _batches(result: duckdb.DuckDBPyConnection, batch_rows: int) -> Iterator[lis
 def stream(warehouse: str | Path, sql: str, batch_rows: int = BATCH_ROWS) -> Iterator[tuple[list[str], Iterator[list[Row]]]]:
     """(columns, batches of rows) of a reading statement (the last, if several), fetched a
     batch at a time so a result of any size runs in flat memory; errors are SqlError."""
-    _reading_statements(sql)  # refused before the warehouse is opened
+    statements = _reading_statements(sql)  # refused before the warehouse is opened
     con = connect(warehouse)
     try:
-        result = _execute(con, sql)
+        result = _execute(con, statements)
         yield [d[0] for d in result.description or []], _batches(result, batch_rows)
     finally:
         con.close()
@@ -122,13 +121,12 @@ def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[Row]]:
 
 def queries(warehouse: str | Path, sqls: Sequence[str]) -> list[tuple[list[str], list[Row]]]:
     """`query` for several statements over one connection, so the views are made once."""
-    for sql in sqls:
-        _reading_statements(sql)
+    checked = [_reading_statements(sql) for sql in sqls]
     con = connect(warehouse)
     try:
         out = []
-        for sql in sqls:
-            result = _execute(con, sql)
+        for statements in checked:
+            result = _execute(con, statements)
             columns = [d[0] for d in result.description or []]
             out.append((columns, [row for batch in _batches(result, BATCH_ROWS) for row in batch]))
         return out
