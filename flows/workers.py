@@ -6,8 +6,9 @@ and the whole flow, then runs Prefect's task engine there for each task: on two 
 5.1 s before the first result and 57 ms a task (`bench_pipeline`), more than the work of a
 small shard, so two workers ran slower than one. Here Prefect runs the tasks in threads
 (4 ms a task) and each task's work goes to a process pool made for the run. Its workers
-fork from a forkserver that imports the library stages once, never Prefect, and they are
-started as the run begins, so they are ready by the time the first shard is.
+fork from a forkserver that imports the library stages once, never Prefect. The command
+starts that forkserver (`start_forkserver`) while it waits for Prefect's server to boot, so
+its imports cost the run no time and the workers are ready by the time the first shard is.
 
 The forkserver, not fork: the flow's process holds Prefect's threads, which a forked child
 must not inherit. Workers only ever call library functions (importable by name), so a
@@ -22,6 +23,7 @@ exits the moment it is gone; the forkserver then exits too.
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import select
 import signal
@@ -71,6 +73,20 @@ def _wait_then_exit(run: int) -> None:
     os._exit(1)
 
 
+def _context() -> multiprocessing.context.ForkServerContext:
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(PRELOAD)  # read only when the forkserver starts
+    return context
+
+
+def start_forkserver(workers: int) -> None:
+    """Start the forkserver (importing PRELOAD) now, if a run of `workers` will use it: the
+    command calls this while it waits for Prefect's server, the one time it has a core idle."""
+    if workers > 1:
+        _context()
+        multiprocessing.forkserver.ensure_running()
+
+
 @contextmanager
 def worker_processes(workers: int) -> Iterator[None]:
     """While the stages that use them run: `workers` processes that `call` sends work to
@@ -79,9 +95,7 @@ def worker_processes(workers: int) -> Iterator[None]:
     if workers <= 1 or _pool is not None:
         yield
         return
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(PRELOAD)
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=_context(), initializer=_exit_with, initargs=(os.getpid(),)) as pool:
         for _ in range(workers):
             pool.submit(_ready)
         _pool = pool

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import zstandard
 from mcap.reader import SeekingReader
 from mcap.writer import CompressionType, Writer
 
@@ -20,6 +21,14 @@ from llara_data.tasks.episode_loop import simulate_episode
 from tests.test_record import assert_episodes_equal, make_episode
 
 RERUN = Path(sys.executable).parent / "rerun"
+
+
+@pytest.fixture(autouse=True)
+def _library_at_our_level(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The library's writer compresses at zstd's default level; ours at `ZSTD_LEVEL`."""
+    monkeypatch.setattr(
+        zstandard, "compress", lambda data, level=mcap_file.ZSTD_LEVEL: zstandard.ZstdCompressor(level=level).compress(data)
+    )
 
 
 def _library(stream: io.BytesIO) -> Writer:

@@ -28,9 +28,20 @@ from collections.abc import Callable
 from pathlib import Path
 
 SERVER_ENV = {"PREFECT_UI_ENABLED": "0", "PREFECT__SERVER_EPHEMERAL": "1", "PREFECT__SERVER_FINAL": "1"}
+# What a server that lives only as long as one command does not need (a user's own
+# environment wins): registering Prefect's block types at every start (about 1 s of CPU,
+# most of it importing the dask integration to hash its blocks), and the triggers service,
+# which runs automations on every event; nobody can define one on a server this short-lived
+# and without UI.
+SERVER_DEFAULTS = {
+    "PREFECT_SERVER_REGISTER_BLOCKS_ON_START": "false",
+    "PREFECT_SERVER_MEMOIZE_BLOCK_AUTO_REGISTRATION": "false",
+    "PREFECT_SERVER_SERVICES_TRIGGERS_ENABLED": "false",
+}
 PR_SET_PDEATHSIG = 1
 POLL_SECONDS = 0.05
 STOP_SECONDS = 5
+SERVER_NICENESS = 10
 
 
 class EmbeddedServerError(RuntimeError):
@@ -57,12 +68,26 @@ class EmbeddedServer:
             try:
                 with urllib.request.urlopen(f"{self.api_url}/health", timeout=1) as response:
                     if response.status == 200:
+                        self._lower_priority()
                         return
             except (urllib.error.URLError, OSError):
                 pass
             if time.monotonic() > deadline:
                 raise EmbeddedServerError(f"Prefect's embedded server did not answer within {timeout:.0f} s")
             time.sleep(POLL_SECONDS)
+
+    def _lower_priority(self) -> None:
+        """Once booted, the server runs below the run's own processes (every thread of it:
+        Linux sets priority per thread). Its work, recording task runs, events and logs,
+        is never waited on while the workers are busy, so it takes the cores when they
+        idle instead of a share of them from the workers."""
+        try:
+            threads = [int(t) for t in os.listdir(f"/proc/{self.process.pid}/task")]
+        except OSError:
+            threads = [self.process.pid]
+        for thread in threads:
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, thread, max(os.getpriority(os.PRIO_PROCESS, thread), SERVER_NICENESS))
 
     def stop(self) -> None:
         """Stop the server (idempotent): SIGTERM, then SIGKILL if it lingers."""
@@ -86,7 +111,7 @@ def start() -> EmbeddedServer:
     command = [sys.executable, "-m", "uvicorn", "--app-dir", str(prefect_dir.parent), "--factory"]
     command += ["prefect.server.api.server:create_app", "--host", "127.0.0.1", "--port", str(port)]
     command += ["--log-level", "error", "--lifespan", "on"]
-    process = subprocess.Popen(command, env={**os.environ, **SERVER_ENV}, preexec_fn=_die_with_parent())
+    process = subprocess.Popen(command, env={**SERVER_DEFAULTS, **os.environ, **SERVER_ENV}, preexec_fn=_die_with_parent())
     server = EmbeddedServer(process, port)
     _running.append(server)
     atexit.register(server.stop)

@@ -190,7 +190,7 @@ def _header(config: RunConfig, command: str) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     """Check the input, take the warehouse, then run the flow and print its summary. The
     embedded server (if the run needs one) starts once the warehouse is taken, and boots
-    while the flows are imported."""
+    while the flows are imported and the worker processes' forkserver starts."""
     from llara_data.warehouse.manifest import writer_lock
 
     config = run_config(args)
@@ -203,11 +203,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             fail(str(exc))
         server = start_embedded_server()
         from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
+        from llara_data_flows.workers import start_forkserver
 
         command = command_of(config)
         try:
             print(_header(config, command), flush=True)
             print(server_line, flush=True)
+            start_forkserver(config.workers if config.runner == "local" else 1)
             wait_for_prefect(server)
             summary = run_pipeline(config)
         except (WarehouseBusy, WarehouseFormatError) as exc:

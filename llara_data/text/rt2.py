@@ -19,8 +19,6 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
-import numpy as np
-
 from llara_data.text.coordinates import TABLE_X, TABLE_Y
 
 N_TOKENS = 256
@@ -33,8 +31,10 @@ Pair = tuple[float, float]
 
 def quantise(unit: float) -> int:
     """The index (0..255) of a value in [0, 1], round(v * 255) half to even; values
-    outside [0, 1] are clipped to the end indices."""
-    return int(np.clip(np.round(unit * LAST_INDEX), 0, LAST_INDEX))
+    outside [0, 1] are clipped to the end indices. Plain floats: Python's round() is
+    numpy's (half to even, correctly rounded), and clipping to the integer ends before
+    rounding gives the same index; on numpy scalars this was a tenth of generating."""
+    return round(min(max(float(unit) * LAST_INDEX, 0.0), float(LAST_INDEX)))
 
 
 def unquantise(index: int) -> float:
