@@ -7,7 +7,7 @@ import hashlib
 
 def stable_id(*parts: object, length: int = 16) -> str:
     """A hex digest of the parts, joined unambiguously."""
-    text = "\x1f".join(str(p) for p in parts)
+    text = "\x1f".join(map(str, parts))
     return hashlib.sha256(text.encode()).hexdigest()[:length]
 
 

@@ -141,8 +141,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
         sys.path.insert(0, os.getcwd())
     config = checked_config(lambda: validate(_config(args)))
     server_line = prepare_prefect()
-    server = start_embedded_server()  # boots while the flow is imported
+    server = start_embedded_server()  # boots while the flow is imported and the workers' forkserver starts
     from llara_data_flows.evaluate import run_evaluation
+    from llara_data_flows.workers import start_forkserver
 
     seeds = eval_seeds(config.seed, config.episodes)
     units = config.units()
@@ -153,6 +154,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     print(server_line, flush=True)
     try:
+        start_forkserver(config.workers)
         wait_for_prefect(server)
         report = run_evaluation(config)
     except WarehouseBusy as exc:
