@@ -139,8 +139,13 @@ def start_embedded_server() -> EmbeddedServer | None:
     return embedded_server.start()
 
 
-def wait_for_prefect(server: EmbeddedServer | None) -> None:
-    """Wait until the embedded server (if this command started one) answers."""
+def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
+    """Start the forkserver of a run's `workers` (`llara_data_flows.workers`), then wait
+    until the embedded server (if this command started one) answers: the forkserver's
+    imports fill the core the server's boot leaves idle."""
+    from llara_data_flows.workers import start_forkserver
+
+    start_forkserver(workers)
     if server is not None:
         key, default = STARTUP_TIMEOUT
         server.wait_ready(float(os.environ.get(key) or _prefect_profile_sets(key) or default))

@@ -59,7 +59,8 @@ class EmbeddedServer:
         return f"http://127.0.0.1:{self.port}/api"
 
     def wait_ready(self, timeout: float) -> None:
-        """Return once the server answers its health check; raise if it exits or is slow."""
+        """Return once the server answers its health check, lowered in priority
+        (`_lower_priority`); raise if it exits or is slow."""
         deadline = time.monotonic() + timeout
         while True:
             if self.process.poll() is not None:

@@ -143,7 +143,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
     server_line = prepare_prefect()
     server = start_embedded_server()  # boots while the flow is imported and the workers' forkserver starts
     from llara_data_flows.evaluate import run_evaluation
-    from llara_data_flows.workers import start_forkserver
 
     seeds = eval_seeds(config.seed, config.episodes)
     units = config.units()
@@ -154,8 +153,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     )
     print(server_line, flush=True)
     try:
-        start_forkserver(config.workers)
-        wait_for_prefect(server)
+        wait_for_prefect(server, config.workers)
         report = run_evaluation(config)
     except WarehouseBusy as exc:
         fail(str(exc))

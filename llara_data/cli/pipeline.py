@@ -203,14 +203,12 @@ def cmd_run(args: argparse.Namespace) -> int:
             fail(str(exc))
         server = start_embedded_server()
         from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
-        from llara_data_flows.workers import start_forkserver
 
         command = command_of(config)
         try:
             print(_header(config, command), flush=True)
             print(server_line, flush=True)
-            start_forkserver(config.workers if config.runner == "local" else 1)
-            wait_for_prefect(server)
+            wait_for_prefect(server, config.workers if config.runner == "local" else 1)
             summary = run_pipeline(config)
         except (WarehouseBusy, WarehouseFormatError) as exc:
             fail(str(exc))
