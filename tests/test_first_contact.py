@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import pty
 import shutil
 import subprocess
 import sys
@@ -139,3 +140,34 @@ def test_a_copied_warehouse_answers_the_same_sql_through_the_cli_and_duckdb(sim_
     assert plain.stdout.strip() == str([(name, int(n)) for name, n in rows])
     roots = duckdb.connect(str(copy / "llara.duckdb"), read_only=True).sql("SELECT root FROM warehouse_info").fetchall()
     assert roots == [(str(copy),)]
+
+
+def test_a_first_run_in_a_terminal_prints_our_lines_only(tmp_path: Path) -> None:
+    """In a terminal, Prefect greets a user it has not met with a notice about the usage data
+    it then sends; the command turns that off (a user's own DO_NOT_TRACK would win). Outside
+    CI, as Prefect stays quiet in CI by itself, and under a Prefect home that has never run a
+    flow in a terminal."""
+    from prefect._internal.analytics.ci_detection import CI_ENV_VARS
+
+    env = {k: v for k, v in os.environ.items() if k not in CI_ENV_VARS and k != "DO_NOT_TRACK"}
+    home = Path(env["PREFECT_HOME"])
+    leader, follower = pty.openpty()
+    command = [CLI, "run", "--datasets", "inbc", "--audit", "0", "--warehouse", str(tmp_path / "wh")]
+    with subprocess.Popen(command, stdin=follower, stdout=follower, stderr=follower, env=env, cwd=tmp_path) as process:
+        os.close(follower)
+        output = b""
+        while True:
+            try:
+                data = os.read(leader, 4096)
+            except OSError:  # the terminal's other side closed: the command is done
+                break
+            if not data:
+                break
+            output += data
+        process.wait(timeout=300)
+    os.close(leader)
+    text = output.decode(errors="replace")
+    assert process.returncode == 0, text
+    assert text.startswith("llara-data run "), text
+    assert "usage data" not in text and "telemetry" not in text.lower(), text
+    assert not (home / ".sdk_telemetry" / "notice_shown").exists()

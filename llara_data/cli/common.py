@@ -34,6 +34,7 @@ INTERRUPTED = 128 + signal.SIGINT
 # Prefect API (the UI shows a run's progress and summary); the console shows only ours.
 PREFECT_DEFAULTS = {
     "PREFECT_SERVER_ANALYTICS_ENABLED": "false",
+    "DO_NOT_TRACK": "1",  # Prefect's client: in a terminal it would greet a new user with a telemetry notice, then send events
     "PREFECT_LOGGING_LEVEL": "INFO",
     "PREFECT_LOGGING_HANDLERS_CONSOLE_LEVEL": "CRITICAL",
     "PREFECT_SERVER_LOGGING_LEVEL": "CRITICAL",
