@@ -77,7 +77,7 @@ def rearrange() -> EpisodeTables:
         objects=objects(NAMES),
         actions=[action(0, GREEN_V, (119, 79), (182, 79))],  # (0.465, 0.617) -> (0.711, 0.617)
         prompt_assets={},
-        boxes={("0", "front"): frame0, ("1", "front"): frame1},
+        boxes={"0": frame0, "1": frame1},
     )
 
 
@@ -165,8 +165,8 @@ def put_into() -> EpisodeTables:
             "base_obj": {"name": "base_obj", "kind": "object", "object_ids": [6]},
         },
         boxes={
-            ("dragged_obj", "front"): [box("dragged_obj", 5, names[5], 115, 64, 141, 88)],  # (0.500, 0.594), {0.102, 0.188}
-            ("base_obj", "front"): [box("base_obj", 6, names[6], 92, 47, 142, 89)],  # (0.457, 0.531), {0.195, 0.328}
+            "dragged_obj": [box("dragged_obj", 5, names[5], 115, 64, 141, 88)],  # (0.500, 0.594), {0.102, 0.188}
+            "base_obj": [box("base_obj", 6, names[6], 92, 47, 142, 89)],  # (0.457, 0.531), {0.195, 0.328}
         },
     )
 
@@ -215,7 +215,7 @@ def test_scene_references_match_the_paper() -> None:
         objects=objects(names),
         actions=[action(0, 6, (119, 79), (182, 79))],
         prompt_assets=assets,
-        boxes={("frame_0", "front"): frame},
+        boxes={"frame_0": frame},
     )
     assert "<task>Stack objects in this order frame_0 frame_1 frame_2.</task>" in _rows("inbc", ep)[0]["human"]
     assert (

@@ -3,6 +3,10 @@
 Generators see only these tables, never the simulator, so simulated and imported
 episodes yield the same datasets by the same code. Work goes one shard at a time
 (`ShardReader`), so memory stays that of one shard however large the warehouse.
+
+Every dataset shows the front camera's image (as LLaRA's policy sees it), so of the boxes
+only the front view's are read, and only the columns a dataset uses: every dataset reads
+every shard, and turning box rows into Python objects is most of that reading's cost.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from llara_data import storage
 from llara_data.warehouse.manifest import files_as_of, split_name
@@ -21,25 +26,28 @@ from llara_data.warehouse.tables import SCHEMAS
 
 Row = dict[str, Any]
 INPUT_TABLES = ("episodes", "objects", "prompt_assets", "boxes", "actions")
+VIEW = "front"  # the camera whose images the datasets show
+BOX_COLUMNS = ["episode_id", "frame", "object_id", "name", "cx", "cy", "w", "h"]  # what datasets read of a box
 
 
 @dataclass
 class EpisodeTables:
-    """One episode's rows; boxes keyed by (frame, view) in object-id order."""
+    """One episode's rows; the front view's boxes (`BOX_COLUMNS`) keyed by frame, in
+    object-id order."""
 
     episode: Row
     objects: dict[int, Row]
     actions: list[Row]
     prompt_assets: dict[str, Row]
-    boxes: dict[tuple[str, str], list[Row]] = field(default_factory=dict)
+    boxes: dict[str, list[Row]] = field(default_factory=dict)
 
-    def boxes_in(self, frame: str, view: str = "front") -> list[Row]:
-        """The visible objects' boxes in one image (empty if none is visible)."""
-        return self.boxes.get((frame, view), [])
+    def boxes_in(self, frame: str) -> list[Row]:
+        """The visible objects' boxes in one front image (empty if none is visible)."""
+        return self.boxes.get(frame, [])
 
     def image_frames(self) -> list[str]:
-        """Frames with at least one visible object: trajectory steps first, then references."""
-        frames = {frame for frame, _ in self.boxes}
+        """Frames whose front image shows an object: trajectory steps first, then references."""
+        frames = set(self.boxes)
         steps = sorted((f for f in frames if f.isdigit()), key=int)
         return steps + sorted(frames - set(steps))
 
@@ -59,9 +67,9 @@ def group_episodes(tables: dict[str, list[Row]]) -> list[EpisodeTables]:
     assets: dict[str, dict[str, Row]] = defaultdict(dict)
     for r in tables["prompt_assets"]:
         assets[r["episode_id"]][r["name"]] = r
-    boxes: dict[str, dict[tuple[str, str], list[Row]]] = defaultdict(lambda: defaultdict(list))
+    boxes: dict[str, dict[str, list[Row]]] = defaultdict(lambda: defaultdict(list))
     for r in tables["boxes"]:
-        boxes[r["episode_id"]][(r["frame"], r["view"])].append(r)
+        boxes[r["episode_id"]][r["frame"]].append(r)
     out = []
     for episode in sorted(tables["episodes"], key=lambda r: r["episode_id"]):
         eid = episode["episode_id"]
@@ -80,7 +88,15 @@ def group_episodes(tables: dict[str, list[Row]]) -> list[EpisodeTables]:
 def load_episodes(warehouse: str | Path, part: str | None = None, attempt: str | None = None) -> list[EpisodeTables]:
     """The episodes (all, or one part's) in episode-id order, with their rows; with
     `attempt`, those a running attempt wrote and has not committed yet."""
-    return group_episodes({name: read_table(warehouse, name, part, attempt).to_pylist() for name in INPUT_TABLES})
+    tables = {name: read_table(warehouse, name, part, attempt) for name in INPUT_TABLES}
+    return group_episodes({name: _rows(name, table) for name, table in tables.items()})
+
+
+def _rows(name: str, table: pa.Table) -> list[Row]:
+    """A table's rows as the generators read them: of the boxes, the front view's `BOX_COLUMNS`."""
+    if name == "boxes":
+        table = table.filter(pc.equal(table["view"], VIEW)).select(BOX_COLUMNS)
+    return table.to_pylist()
 
 
 class ShardReader:
@@ -98,10 +114,15 @@ class ShardReader:
 
     def rows(self, name: str, part: str, columns: list[str] | None = None) -> list[Row]:
         """One input table's rows of the shard (of `columns`, or all)."""
+        return self.table(name, part, columns).to_pylist()
+
+    def table(self, name: str, part: str, columns: list[str] | None = None) -> pa.Table:
+        """One input table's shard (of `columns`, or all)."""
         files = self.files[name].get(part, [])
         parts = [storage.read_parquet(f, schema=SCHEMAS[name], columns=columns, partitioning=None) for f in files]
-        return pa.concat_tables(parts).to_pylist() if parts else []
+        return pa.concat_tables(parts) if parts else SCHEMAS[name].empty_table().select(columns or SCHEMAS[name].names)
 
     def episodes(self, part: str) -> list[EpisodeTables]:
         """The shard's episodes in episode-id order (none if it has no files)."""
-        return group_episodes({name: self.rows(name, part) for name in INPUT_TABLES})
+        columns = {"boxes": ["view", *BOX_COLUMNS]}
+        return group_episodes({name: _rows(name, self.table(name, part, columns.get(name))) for name in INPUT_TABLES})
