@@ -1,6 +1,7 @@
 """The main Prefect flow: collect (or import, or what the warehouse holds) -> annotate ->
-generate (one task per dataset) -> mix -> publish -> audit. Thin orchestration: every task is
-one library call, and results pass between tasks as paths and counts, never as images.
+generate (one task per dataset) -> mix, with the audit made beside it -> publish -> report,
+then the audit written. Thin orchestration: every task is one library call, and results
+pass between tasks as paths and counts, never as images.
 
 `llara-data run`, `collect`, `import`, `annotate` and `generate` are all this flow with a
 different configuration (`RunConfig.source` and `.stage`), so each stage run alone keeps the
@@ -31,7 +32,7 @@ from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
 from llara_data.importers import ImportSummary
 from llara_data.stages.annotate import annotate_unit
-from llara_data.stages.audit import AuditResult, audit_warehouse
+from llara_data.stages.audit import AuditRecording, make_audit
 from llara_data.stages.collect import Attempt, Collection, collect_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.stages.imports import ImportUnit, import_unit, plan_imports, write_import_rejects
@@ -45,7 +46,7 @@ from llara_data.warehouse.layout import audit_path
 from llara_data.warehouse.manifest import new_attempt, writer_lock
 from llara_data.warehouse.report import Section, composition
 from llara_data_flows.progress import Stage
-from llara_data_flows.workers import call, worker_processes
+from llara_data_flows.workers import call, call_apart, worker_processes
 
 T = TypeVar("T")
 
@@ -120,8 +121,10 @@ def report(warehouse: str) -> list[Section]:
 
 
 @task(name="audit", cache_policy=NO_CACHE, task_run_name="audit")
-def audit(warehouse: str, episode_ids: list[str], n: int, seed: int, out: str) -> AuditResult:
-    return audit_warehouse(warehouse, episodes=n, seed=seed, out=out, candidates=episode_ids)
+def audit(warehouse: str, episode_ids: list[str], config: RunConfig, attempt: str, workers: int) -> AuditRecording:
+    out = audit_path(warehouse, config.run_id)
+    options = {"episodes": config.audit_episodes, "seed": config.seed, "out": out, "candidates": episode_ids}
+    return call_apart(workers, make_audit, warehouse, attempt=attempt, **options)
 
 
 def command_of(config: RunConfig) -> str:
@@ -158,19 +161,27 @@ def pipeline(config: RunConfig) -> RunSummary:
     summary = RunSummary(command=command_of(config), run_id=config.run_id, warehouse=warehouse)
     attempt = new_attempt()
     work = Work()
+    made: PrefectFuture[AuditRecording] | None = None
     with writer_lock(warehouse):
         try:
-            episode_ids = _produce(config, warehouse, attempt, summary, work, logger)
+            episode_ids, generated = _produce(config, warehouse, attempt, summary, work, logger)
+            if config.audit_episodes and episode_ids:  # from the attempt's rows, on the core the mix leaves idle
+                made = audit.submit(warehouse, episode_ids, config, attempt, _workers(config))
+            if generated is not None:
+                _mix(generated, config, warehouse, attempt, summary, work, logger)
+            summary.skipped = work.skipped
             empty_import = config.source not in ("sim", "warehouse") and not summary.usable
             summary.status = REJECTED if empty_import else COMPLETED
             publish(warehouse, config, attempt, started_at, summary.status, _counts(summary), work.units)
         except Exception as exc:
+            if made is not None:
+                made.wait()  # its process reads the attempt's files: it ends before they are removed
             raise _failed(warehouse, config, attempt, started_at, summary) from exc
     try:
         if summary.status == COMPLETED and summary.samples:
             _report_artifacts(warehouse, config)
-        if config.audit_episodes and episode_ids:
-            _audit(warehouse, episode_ids, config, summary, logger)
+        if made is not None:
+            _audit(made.result(), config, summary, logger)
     except Exception as exc:
         raise RunFailed(recorded=False, committed=True) from exc
     create_markdown_artifact(key="llara-data-run", markdown=summary.markdown(), description=f"llara-data {summary.command}")
@@ -178,9 +189,14 @@ def pipeline(config: RunConfig) -> RunSummary:
     return summary
 
 
-def _audit(warehouse: str, episode_ids: list[str], config: RunConfig, summary: RunSummary, logger) -> None:
-    """The run's Rerun recording of a sample of its episodes."""
-    result = audit(warehouse, episode_ids, config.audit_episodes, config.seed, audit_path(warehouse, config.run_id))
+def _workers(config: RunConfig) -> int:
+    """The worker processes the run's stages use (one where a Dask cluster runs them)."""
+    return config.workers if config.runner == "local" else 1
+
+
+def _audit(made: AuditRecording, config: RunConfig, summary: RunSummary, logger) -> None:
+    """Write the run's Rerun recording of a sample of its episodes, now that its tables are committed."""
+    result = made.write()
     summary.recording, summary.audited = result.path, result.episode_ids
     create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
     found = len(summary.audited)
@@ -217,16 +233,20 @@ def _counts(summary: RunSummary) -> dict[str, int]:
     return counts | {f"samples_{name}": n for name, n in summary.samples.items()}
 
 
-def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger) -> list[str]:
-    """collect (or import, or the warehouse's parts) -> annotate -> generate -> mix, writing the
+def _produce(
+    config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
+) -> tuple[list[str], Work | None]:
+    """collect (or import, or the warehouse's parts) -> annotate -> generate, writing the
     attempt's files and skipping units whose inputs are unchanged. Returns the episode ids
-    the run worked on (what its audit samples from).
+    the run worked on (what its audit samples from), and the generate work when the run
+    makes a training mixture of it.
 
     The worker processes live only as long as the stages that use them: they end before the
     mix, so the memory they hold from generating is not held while the mix, publish, report
-    and audit run in this process."""
+    and audit run."""
     submitted: dict[str, PrefectFuture] = {}
-    with worker_processes(config.workers if config.runner == "local" else 1):
+    generated = None
+    with worker_processes(_workers(config)):
         if config.source == "sim":
             units, submitted = _collect(config, warehouse, attempt, summary, logger)
         elif config.source == "warehouse":
@@ -240,13 +260,16 @@ def _produce(config: RunConfig, warehouse: str, attempt: str, summary: RunSummar
             keys = _annotate(units, config, warehouse, attempt, summary, work, logger, submitted)
         if keys and config.datasets:
             generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
-    if keys and config.datasets and any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets):
-        mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
-        summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
-        work.add(mix_work)
-        Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
-    summary.skipped = work.skipped
-    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])]
+    mixes = generated is not None and any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets)
+    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])], generated if mixes else None
+
+
+def _mix(generated: Work, config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger) -> None:
+    """The training mixtures of the generated datasets."""
+    mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
+    summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
+    work.add(mix_work)
+    Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
 
 
 def _annotate(

@@ -44,10 +44,12 @@ PRELOAD = [
     "llara_data.stages.imports",
     "llara_data.stages.annotate",
     "llara_data.stages.generate",
+    "llara_data.stages.audit",
     "llara_data.policy.evaluation",
 ]
 
 _pool: ProcessPoolExecutor | None = None
+_apart: set[ProcessPoolExecutor] = set()  # the pools of `call_apart` calls under way
 
 
 def _ready() -> None:
@@ -107,12 +109,13 @@ def worker_processes(workers: int) -> Iterator[None]:
 
 def stop_now() -> None:
     """Kill the run's worker processes at once (a hard stop: Ctrl-C)."""
-    pool = _pool
-    if pool is None:
+    pools = [p for p in (_pool, *_apart) if p is not None]
+    if not pools:
         return
-    for process in list(getattr(pool, "_processes", {}).values()):
-        if process.is_alive():
-            process.kill()
+    for pool in pools:
+        for process in list(getattr(pool, "_processes", {}).values()):
+            if process.is_alive():
+                process.kill()
     tracker = getattr(resource_tracker, "_resource_tracker", None)  # would warn of the pool's semaphores
     if getattr(tracker, "_pid", None):
         os.kill(tracker._pid, signal.SIGKILL)
@@ -122,3 +125,18 @@ def call(function: Callable[..., T], *args: object) -> T:
     """`function(*args)` in one of the run's worker processes, or here when it has none (one
     worker, or a task running on a Dask worker)."""
     return function(*args) if _pool is None else _pool.submit(function, *args).result()
+
+
+def call_apart(workers: int, function: Callable[..., T], *args: object, **kwargs: object) -> T:
+    """`function(*args, **kwargs)` in a process of its own, forked for this call, when the run
+    has `workers` > 1; here otherwise. For work the flow does beside its own (the audit,
+    while the mix runs in the flow's process) once the worker processes, and the memory
+    they hold, are gone."""
+    if workers <= 1:
+        return function(*args, **kwargs)
+    with ProcessPoolExecutor(max_workers=1, mp_context=_context(), initializer=_exit_with, initargs=(os.getpid(),)) as pool:
+        _apart.add(pool)
+        try:
+            return pool.submit(function, *args, **kwargs).result()
+        finally:
+            _apart.discard(pool)

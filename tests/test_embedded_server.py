@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from llara_data.cli import embedded_server
+from llara_data.processes import is_running
 from llara_data_flows import workers
 
 
@@ -53,3 +54,14 @@ def test_one_worker_starts_no_forkserver(monkeypatch: pytest.MonkeyPatch) -> Non
     monkeypatch.setattr(multiprocessing.forkserver, "ensure_running", lambda: started.append(True))
     workers.start_forkserver(1)
     assert not started
+
+
+def test_work_apart_runs_in_a_process_of_its_own_that_ends_with_the_call() -> None:
+    """The audit beside the mix: forked for the call from the run's forkserver, gone after it
+    (its memory with it); in the task's own thread when the run has one worker."""
+    workers.start_forkserver(2)
+    forkserver = multiprocessing.forkserver._forkserver._forkserver_pid
+    assert workers.call_apart(2, os.getppid) == forkserver
+    pid = workers.call_apart(2, os.getpid)
+    assert pid != os.getpid() and not is_running(pid)
+    assert workers.call_apart(1, os.getpid) == os.getpid()

@@ -115,13 +115,21 @@ def write_audit(
     """Log every item to one `.rrd` at `out` (a local path or an fsspec URL), with the
     default blueprint, and return its location.
 
-    The recording is made in memory and written with the storage layer's atomic write, so
-    `out` is either the old file or a complete new one, and a write error (a full disk) is
-    an ordinary OSError naming `out`; Rerun's own file sink is not used, as it reports such
-    errors only on its console. Items are consumed one at a time, so a lazy iterable keeps
-    only one episode's inputs in memory (the encoded recording grows with the episodes).
+    The recording is made in memory (`record_audit`) and written with the storage layer's
+    atomic write, so `out` is either the old file or a complete new one, and a write error
+    (a full disk) is an ordinary OSError naming `out`; Rerun's own file sink is not used, as
+    it reports such errors only on its console.
     """
     loc = storage.location(out)
+    storage.write_bytes(loc, record_audit(items, application_id, recording_name))
+    return loc
+
+
+def record_audit(items: Iterable[AuditEpisode], application_id: str = "llara-data", recording_name: str | None = None) -> bytes:
+    """The `.rrd` bytes of every item logged with the default blueprint, made in memory, so
+    a run can make its audit before it commits and write it only once it has. Items are
+    consumed one at a time, so a lazy iterable keeps only one episode's inputs in memory
+    (the encoded recording grows with the episodes)."""
     rec = rr.RecordingStream(application_id)
     try:
         rec.set_log_time_enabled(False)
@@ -139,11 +147,9 @@ def write_audit(
             raise ValueError("no episodes to audit")
         rec.send_recording_name(recording_name or f"llara-data audit: {len(layouts)} episode(s)")
         rec.send_blueprint(audit_blueprint(layouts), make_active=True, make_default=True)
-        data = memory.drain_as_bytes()
+        return memory.drain_as_bytes()
     finally:
         rec.disconnect()
-    storage.write_bytes(loc, data)
-    return loc
 
 
 def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:

@@ -2,8 +2,10 @@
 as one Rerun recording.
 
 `audit_warehouse` is the whole stage: it reads the warehouse tables (episodes, boxes, actions,
-conversations) and each chosen episode's MCAP, and writes the `.rrd`. The run flow calls it
-on the run's own episodes; `llara-data audit` (`llara_data.cli.audit`) on any of them.
+conversations) and each chosen episode's MCAP, and writes the `.rrd`; `llara-data audit`
+(`llara_data.cli.audit`) calls it on any episodes. The run flow makes its recording of its
+own episodes from its uncommitted rows while it mixes (`make_audit`), and writes it once
+its tables are committed.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from llara_data import storage
-from llara_data.audit.recording import AuditEpisode, dataset_sort_key, write_audit
+from llara_data.audit.recording import AuditEpisode, dataset_sort_key, record_audit
 from llara_data.ids import stable_id, stable_seed
 from llara_data.record import read_episode
 from llara_data.warehouse.layout import audit_path, mcap_path
@@ -74,6 +76,19 @@ class AuditResult:
         if self.samples:
             lines += ["", "Conversations in the recording: " + ", ".join(f"{k} {v}" for k, v in self.samples.items())]
         return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class AuditRecording:
+    """An audit made but not written yet: its result (`path` is where it goes) and its bytes."""
+
+    result: AuditResult
+    data: bytes
+
+    def write(self) -> AuditResult:
+        """Write the recording to its path, atomically; its result."""
+        storage.write_bytes(self.result.path, self.data)
+        return self.result
 
 
 def sample_episodes(episodes: list[dict], n: int, seed: int) -> list[dict]:
@@ -220,7 +235,12 @@ def default_audit_name(episode_ids: Sequence[str], datasets: Sequence[str] | Non
     return f"audit-{stable_id('audit', *episode_ids, '|', *(datasets or ()), length=12)}"
 
 
-def audit_warehouse(
+def audit_warehouse(warehouse: str | Path, **options: Any) -> AuditResult:
+    """`make_audit` with these options, written to its path."""
+    return make_audit(warehouse, **options).write()
+
+
+def make_audit(
     warehouse: str | Path,
     *,
     episodes: int | None = None,
@@ -231,10 +251,10 @@ def audit_warehouse(
     candidates: Sequence[str] | None = None,
     attempt: str | None = None,
     recording_name: str | None = None,
-) -> AuditResult:
-    """Write one `.rrd` of the episodes asked for by id plus `episodes` more sampled by `seed`
+) -> AuditRecording:
+    """One `.rrd` of the episodes asked for by id plus `episodes` more sampled by `seed`
     (default: 3 when no id is given, else none), with their conversations of `datasets` (default
-    all), to `out` (default `<warehouse>/audit/<name>.rrd`, see `default_audit_name`).
+    all), for `out` (default `<warehouse>/audit/<name>.rrd`, see `default_audit_name`).
 
     `candidates` limits the choice to those episode ids (a run audits its own episodes);
     `attempt` reads that run attempt's uncommitted rows instead of the current ones. Raises
@@ -288,15 +308,16 @@ def audit_warehouse(
     name = recording_name or f"llara-data audit: {len(ids)} episode(s)" + (
         f", {', '.join(wanted_datasets)}" if wanted_datasets else ""
     )
-    path = write_audit(items(), target, recording_name=name)
+    data = record_audit(items(), recording_name=name)
     keys = ("episode_id", "task", "partition", "seed", "n_steps", "success")
-    return AuditResult(
-        path=path,
+    result = AuditResult(
+        path=storage.location(target),
         episodes=[{k: e.get(k) for k in keys} for e in chosen],
         samples=samples,
         datasets=wanted_datasets,
         all_there_are=all_there_are,
     )
+    return AuditRecording(result, data)
 
 
 def _check_datasets(conversations: pa.Table | None, datasets: Sequence[str] | None, warehouse: str | Path) -> list[str] | None:
