@@ -9,7 +9,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from llara_data.episode import Episode
+from llara_data.episode import FIRST_OBJECT_ID, Episode
 from llara_data.sim.bullet import pybullet
 from llara_data.sim.cameras import FRONT, TOP
 from llara_data.sim.poses import yaw_quaternion
@@ -226,3 +226,34 @@ def test_unknown_task_or_partition_is_refused() -> None:
     with pytest.raises(ValueError, match="partition"):
         simulate_episode(TASK, 0, partition="L7")
     assert TASK in TASKS
+
+
+def test_a_frame_drawn_in_its_objects_window_is_the_whole_render() -> None:
+    """Every shape, textured, turned and tilted: the windowed frame's mask is the whole
+    render's exactly, and its colours differ only where a texture sample lands on the next
+    texel; a window too small for what it holds is drawn again whole."""
+    from llara_data.sim import rendering
+    from llara_data.sim.shapes import SHAPES
+    from llara_data.sim.textures import TEXTURES
+
+    rng = np.random.default_rng(0)
+    names, textures = sorted(SHAPES), sorted(TEXTURES)
+    differ = pixels = 0
+    for start in range(0, len(names), 6):
+        with World() as world:
+            for shape in names[start : start + 6]:
+                position = (rng.uniform(0.3, 0.7), rng.uniform(-0.4, 0.4))
+                world.add_object(shape, textures[rng.integers(len(textures))], position, yaw=rng.uniform(0, np.pi))
+            world.step_until_settled()
+            for view in ("front", "top"):
+                windowed = world.render(view)
+                whole = rendering.render(world.client, view, world._segmentation, world.backdrop)
+                assert np.array_equal(windowed.segm, whole.segm), view
+                differ += int((windowed.rgb != whole.rgb).any(axis=-1).sum())
+                pixels += whole.segm.size
+                rows, cols = np.nonzero(whole.segm >= FIRST_OBJECT_ID)
+                r, c = int(rows[len(rows) // 2]), int(cols[len(cols) // 2])
+                inside = rendering.Window(r, r + 1, c, c + 1)  # one pixel of an object: the object crosses its edges
+                tiny = rendering.render(world.client, view, world._segmentation, world.backdrop, inside)
+                assert np.array_equal(tiny.rgb, whole.rgb) and np.array_equal(tiny.segm, whole.segm)
+    assert differ <= pixels * 1e-4, (differ, pixels)

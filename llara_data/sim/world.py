@@ -33,6 +33,7 @@ import numpy as np
 from llara_data.episode import FIRST_OBJECT_ID, VIEWS, Observation, View
 from llara_data.sim import rendering
 from llara_data.sim.bullet import BulletClient, pybullet
+from llara_data.sim.cameras import CAMERAS
 from llara_data.sim.poses import Pose, Position, Quaternion, quaternion_yaw, yaw_quaternion
 from llara_data.sim.shapes import BoxPart, CylinderPart, HullPart, Shape, get_shape
 from llara_data.sim.textures import Texture, get_texture, texture_file
@@ -47,6 +48,7 @@ MAX_SETTLE_STEPS = 1000
 RAY_TOP = 2.0  # metres: rays looking down start here, above anything on the table
 RAY_BOTTOM = -1.0
 MAX_OBJECT_ID = 255  # segmentation masks hold one byte per pixel
+WINDOW_MARGIN = 2  # pixels around the objects' projected bounds that a frame also draws
 
 
 @cache
@@ -59,6 +61,14 @@ def _mesh_arguments(shape: str) -> dict[str, list]:
         "normals": mesh.normals.tolist(),
         "uvs": mesh.uvs.tolist(),
     }
+
+
+@cache
+def _mesh_corners(shape: str) -> np.ndarray:
+    """The 8 corners (8, 3) of a shape's visual mesh's bounds, in its body frame."""
+    vertices = get_shape(shape).mesh.vertices
+    low, high = vertices.min(axis=0), vertices.max(axis=0)
+    return np.array([[(low, high)[i >> k & 1][k] for k in range(3)] for i in range(8)])
 
 
 @dataclass(frozen=True)
@@ -306,14 +316,38 @@ class World:
         name = backdrop or self.backdrop
         c = self._client
         bodies = tuple(c.getBodyUniqueId(index) for index in range(c.getNumBodies()))
-        state = (self._edits, bodies, tuple(c.getBasePositionAndOrientation(body) for body in bodies))
+        poses = tuple(c.getBasePositionAndOrientation(body) for body in bodies)
+        state = (self._edits, bodies, poses)
         last = self._last_frames.get((view, name))
         if last is None or last[0] != state:
-            frame = rendering.render(c, view, self._segmentation, name)
+            known = all(body in self._segmentation for body in bodies)  # else a body added on the client itself
+            window = self._window(view, dict(zip(bodies, poses, strict=True))) if known else None
+            frame = rendering.render(c, view, self._segmentation, name, window)
             last = state, View(rgb=frame.rgb.copy(), segm=frame.segm.copy())
             self._last_frames[(view, name)] = last
             return frame
         return View(rgb=last[1].rgb.copy(), segm=last[1].segm.copy())
+
+    def _window(self, view: str, poses: dict[int, Pose]) -> rendering.Window:
+        """The pixels of a view that the objects can cover: their visual meshes' bounds, as
+        placed now, projected, and a margin. With only its floor (invisible) and objects in
+        the client, the objects are all a world draws."""
+        camera = CAMERAS[view]
+        corners = []
+        for placed in self._objects.values():
+            position, orientation = poses[placed.body]
+            turn = np.array(self._client.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+            corners.append(_mesh_corners(placed.shape.name) @ turn.T + position)
+        if not corners:
+            return rendering.Window(0, 0, 0, 0)
+        uv = camera.project(np.concatenate(corners))
+        (u0, v0), (u1, v1) = np.floor(uv.min(axis=0)), np.ceil(uv.max(axis=0))
+        return rendering.Window(
+            max(int(v0) - WINDOW_MARGIN, 0),
+            min(int(v1) + 1 + WINDOW_MARGIN, camera.height),
+            max(int(u0) - WINDOW_MARGIN, 0),
+            min(int(u1) + 1 + WINDOW_MARGIN, camera.width),
+        )
 
     def observe(self) -> Observation:
         """Both views and every object's pose, now."""
