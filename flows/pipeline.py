@@ -335,15 +335,23 @@ def _collect(
 ) -> tuple[dict[str, list[str]], dict[str, PrefectFuture]]:
     """Simulate in waves until each task has its solved episodes; MCAP paths by shard key,
     and the annotate tasks already submitted: a shard is annotated as soon as its kept
-    seeds are settled (`Collection.settled`), while later shards are still simulated."""
+    seeds are settled (`Collection.settled`), while later shards are still simulated.
+
+    A wave's shards are handed out one per worker at a time, not all at once: tasks start
+    in the order they are submitted, so an annotation waits behind at most one shard per
+    worker rather than behind the whole wave."""
     collection = Collection.start(config)
     wanted = config.episodes_per_task * len(config.tasks)
     progress = Stage("collect", "episodes solved", wanted, logger)
     submitted: dict[str, tuple[list[str], PrefectFuture]] = {}
     try:
         while wave := collection.next_wave():
-            futures = [collect.submit(shard, warehouse) for shard in wave]
-            for future in as_completed(futures):
+            queued, running = list(wave), []
+            while queued or running:
+                while queued and len(running) < max(config.workers, 1):
+                    running.append(collect.submit(queued.pop(0), warehouse))
+                future = next(as_completed(running))
+                running.remove(future)
                 attempts = future.result()
                 collection.add(attempts)
                 progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))

@@ -80,3 +80,17 @@ def test_settled_shards_are_the_final_ones_whatever_order_attempts_arrive_in() -
         final = dict(collection.shards())
         assert set(settled) == set(final), trial
         assert all(final[shard] == paths for shard, paths in settled.items())
+
+
+def test_each_shard_is_annotated_before_the_next_one_is_collected(harness, tmp_path) -> None:
+    """One worker: shards are handed out one at a time, so a shard's annotation, submitted
+    once its seeds are settled, runs before the next shard's simulation, not after the wave."""
+    from llara_data_flows.pipeline import run_pipeline
+
+    warehouse = tmp_path / "wh"
+    tasks = ("visual_manipulation", "rotate", "rearrange")
+    run_pipeline(RunConfig(tasks=tasks, episodes_per_task=1, datasets=(), audit_episodes=0, warehouse=str(warehouse), workers=1))
+    recorded = {task: min(p.stat().st_mtime_ns for p in (warehouse / "mcap" / task).glob("*.mcap")) for task in tasks}
+    annotated = {task: min(p.stat().st_mtime_ns for p in (warehouse / "boxes").glob(f"part-{task}-*.parquet")) for task in tasks}
+    order = sorted(tasks, key=recorded.get)
+    assert all(annotated[done] < recorded[later] for done, later in zip(order, order[1:], strict=False))
