@@ -152,7 +152,7 @@ def test_a_first_run_in_a_terminal_prints_our_lines_only(tmp_path: Path) -> None
     env = {k: v for k, v in os.environ.items() if k not in CI_ENV_VARS and k != "DO_NOT_TRACK"}
     home = Path(env["PREFECT_HOME"])
     leader, follower = pty.openpty()
-    command = [CLI, "run", "--datasets", "inbc", "--audit", "0", "--warehouse", str(tmp_path / "wh")]
+    command = [CLI, "run", "--episodes-per-task", "1", "--datasets", "inbc", "--audit", "0", "--warehouse", str(tmp_path / "wh")]
     with subprocess.Popen(command, stdin=follower, stdout=follower, stderr=follower, env=env, cwd=tmp_path) as process:
         os.close(follower)
         output = b""

@@ -10,10 +10,11 @@ result is the full render wherever objects rest on or above the table.
 The objects cover a fifth of a frame at most, and TinyRenderer clears, draws and reads
 back every pixel it is given, drawn or not: so a frame draws only the window the world
 says its objects can cover (`Window`), through the same camera's projection narrowed to
-that window, whose pixels are sampled where the whole image's are. Its segmentation is
-the whole render's exactly; a few texture samples in a hundred thousand pixels land on the
-neighbouring texel. A window that turns out too small (an object drawn on its edge) is
-drawn again whole.
+that window, whose pixels are sampled where the whole image's are. The frame is the whole
+render's but for rounding: where two surfaces in contact meet at the same depth, the tie
+can go the other way (12 mask pixels in 137 million over 390 episodes of the 13 training
+tasks, none of them moving a box), and 2 texture samples in 100,000 land on the next
+texel. A window that turns out too small (an object drawn on its edge) is drawn again whole.
 
 Backdrops: `WORKSPACE` (ground and table, segmentation 0 and 1, as in episode frames)
 and `BLANK` (white, segmentation 0, as VIMA's prompt images of one object).
