@@ -295,7 +295,9 @@ def stage_table(
     stages: dict[str, dict[str, float]], episodes: int, total: float, flow_start: float
 ) -> dict[str, dict[str, float]]:
     """Per stage: its span, share and per-episode cost, and when it ran (seconds from the flow
-    run's start), which shows the stages that overlap and the gaps between them."""
+    run's start), which shows the stages that overlap and the gaps between them; and its
+    tasks' own time per episode, which a span hides where stages overlap (annotate runs
+    while collect does)."""
     table = {}
     for name in [s for s in STAGES if s in stages] + sorted(set(stages) - set(STAGES)):
         entry = stages[name]
@@ -305,6 +307,7 @@ def stage_table(
             "ms_per_episode": round(1000 * span / episodes, 2),
             "share": round(span / total, 3),
             "task_seconds_summed": round(entry["task_seconds"], 2),
+            "task_ms_per_episode": round(1000 * entry["task_seconds"] / episodes, 2),
             "tasks": int(entry["tasks"]),
             "from_s": round(entry["first_start"] - flow_start, 2),
             "to_s": round(entry["last_end"] - flow_start, 2),
