@@ -196,6 +196,27 @@ def test_a_stale_lock_names_its_owner_and_age_and_a_live_one_is_not_broken(s3: d
     assert not storage.exists(storage.join(url, LOCK))
 
 
+def test_a_lock_released_between_a_refused_create_and_the_look_is_taken(bucket: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The race CI once met: a writer's create failed on a dead run's lock, and the other writer's
+    --break-lock removed it before the first could read whose it was. That writer tries again
+    (and here wins) instead of refusing with no holder to name."""
+    url = f"s3://{bucket}/wh"
+    _plant_lock(url, _dead_pid(), minutes_ago=12)
+    real, broken = storage.create_exclusive, []
+
+    def create_then_broken(loc: str, data: bytes) -> bool:
+        created = real(loc, data)
+        if not created and not broken:
+            broken.append(break_lock(url))  # the other writer, just after our create failed
+        return created
+
+    monkeypatch.setattr(storage, "create_exclusive", create_then_broken)
+    with writer_lock(url):
+        assert json.loads(storage.read_text(storage.join(url, LOCK)))["pid"] == os.getpid()
+    assert len(broken) == 1 and "that process has exited" in broken[0]
+    assert not storage.exists(storage.join(url, LOCK))
+
+
 def test_a_filesystem_without_atomic_create_says_its_lock_is_check_then_write(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture, tmp_path: Path
 ) -> None:

@@ -162,6 +162,7 @@ def commit(
 
 _held: dict[str, int] = {}  # warehouses whose lock this process holds, with their nesting depth
 LOCK_POLL_SECONDS = 0.5
+LOCK_VANISHED_RETRIES = 3
 
 
 @contextmanager
@@ -213,9 +214,14 @@ def _acquire(root: str, wait: bool) -> Iterator[None]:
                 lock,
             )
         mine = _lock_document()
+        vanished = 0  # looks that found no lock after a create that found one
         while not storage.create_exclusive(lock, json.dumps(mine).encode()):
+            holder = _read_lock(lock)
+            if not holder and vanished < LOCK_VANISHED_RETRIES:
+                vanished += 1  # released (or broken) between our create and our look: try again
+                continue
             if not wait:
-                raise WarehouseBusy(f"warehouse {root} is in use by {_describe_holder(lock)}; {_BREAK_HINT} (or delete {lock})")
+                raise WarehouseBusy(f"warehouse {root} is in use by {_describe(holder)}; {_BREAK_HINT} (or delete {lock})")
             time.sleep(LOCK_POLL_SECONDS)
         try:
             yield
@@ -228,9 +234,7 @@ def _acquire(root: str, wait: bool) -> Iterator[None]:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
-            raise WarehouseBusy(
-                f"warehouse {root} is in use by another run (wait for it with --wait)"
-            ) from None
+            raise WarehouseBusy(f"warehouse {root} is in use by another run (wait for it with --wait)") from None
         try:
             yield
         finally:
@@ -264,9 +268,8 @@ def _read_lock(lock: str) -> dict[str, object]:
     return data if isinstance(data, dict) else {"text": text.strip()}
 
 
-def _describe_holder(lock: str) -> str:
+def _describe(holder: dict[str, object]) -> str:
     """e.g. "pid 4242 on host1 since 2026-12-17T10:02:11Z (3 min ago; that process has exited)"."""
-    holder = _read_lock(lock)
     if "pid" not in holder:
         return holder.get("text") or "another run"
     since = str(holder.get("since", "?"))
@@ -300,7 +303,7 @@ def break_lock(warehouse: str | Path) -> str | None:
     if not holder:
         return None
     if holder.get("host") == socket.gethostname() and "pid" in holder and is_running(int(holder["pid"])):
-        raise WarehouseBusy(f"warehouse {root} is in use by {_describe_holder(lock)}, which is still running; not breaking it")
-    description = _describe_holder(lock)
+        raise WarehouseBusy(f"warehouse {root} is in use by {_describe(holder)}, which is still running; not breaking it")
+    description = _describe(holder)
     storage.remove(lock)
     return description
