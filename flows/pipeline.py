@@ -31,9 +31,9 @@ from llara_data import storage
 from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
 from llara_data.importers import ImportSummary
-from llara_data.stages.annotate import annotate_unit
+from llara_data.stages.annotate import annotate_unit, discard_annotated
 from llara_data.stages.audit import AuditRecording, make_audit
-from llara_data.stages.collect import Attempt, Collection, collect_shard
+from llara_data.stages.collect import AnnotateAs, Collected, Collection, collect_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.stages.imports import ImportUnit, import_unit, plan_imports, write_import_rejects
 from llara_data.stages.mix import mix_unit
@@ -49,6 +49,7 @@ from llara_data_flows.progress import Stage
 from llara_data_flows.workers import call, call_apart, worker_processes
 
 T = TypeVar("T")
+Annotated = tuple[dict[str, int], Work]  # a shard's annotation: rows per table, and its unit
 
 
 class RunFailed(RuntimeError):
@@ -70,9 +71,9 @@ def _unchanged(result: T, work_done: int) -> T | State:
 
 
 @task(name="collect", cache_policy=NO_CACHE, task_run_name="collect-{shard.key}")
-def collect(shard: Shard, warehouse: str) -> list[Attempt] | State:
-    attempts = call(collect_shard, shard, warehouse)
-    return _unchanged(attempts, sum(a.simulated for a in attempts))
+def collect(shard: Shard, warehouse: str, config: RunConfig, attempt: str) -> Collected | State:
+    collected = call(collect_shard, shard, warehouse, AnnotateAs(config.run_id, config.box_convention, attempt))
+    return _unchanged(collected, sum(a.simulated for a in collected.attempts))
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
@@ -81,9 +82,7 @@ def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
-def annotate(
-    mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str
-) -> tuple[dict[str, int], Work] | State:
+def annotate(mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str) -> Annotated | State:
     counts, work = call(annotate_unit, mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt)
     return _unchanged((counts, work), work.done)
 
@@ -244,7 +243,7 @@ def _produce(
     The worker processes live only as long as the stages that use them: they end before the
     mix, so the memory they hold from generating is not held while the mix, publish, report
     and audit run."""
-    submitted: dict[str, PrefectFuture] = {}
+    submitted: dict[str, Annotated | PrefectFuture[Annotated]] = {}
     generated = None
     with worker_processes(_workers(config)):
         if config.source == "sim":
@@ -280,10 +279,10 @@ def _annotate(
     summary: RunSummary,
     work: Work,
     logger,
-    submitted: dict[str, PrefectFuture] | None = None,
+    submitted: dict[str, Annotated | PrefectFuture[Annotated]] | None = None,
 ) -> dict[str, str]:
-    """Annotate every part that has MCAP files (those in `submitted` are under way already);
-    part -> its annotate key."""
+    """Annotate every part that has MCAP files (those in `submitted` are made or under way
+    already); part -> its annotate key."""
     parts = {part: paths for part, paths in units.items() if paths}
     if not parts:
         return {}
@@ -294,8 +293,8 @@ def _annotate(
         for part, paths in parts.items()
     }
     keys, done = {}, 0
-    for part, future in futures.items():
-        counts, part_work = future.result()
+    for part, made in futures.items():
+        counts, part_work = made.result() if isinstance(made, PrefectFuture) else made
         summary.episodes += counts.get("episodes", 0)
         summary.rejects += counts.get("rejects", 0)
         keys[part] = part_work.units[f"annotate/{part}"]["key"]
@@ -332,10 +331,15 @@ def _generate(
 
 def _collect(
     config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger
-) -> tuple[dict[str, list[str]], dict[str, PrefectFuture]]:
+) -> tuple[dict[str, list[str]], dict[str, Annotated | PrefectFuture[Annotated]]]:
     """Simulate in waves until each task has its solved episodes; MCAP paths by shard key,
-    and the annotate tasks already submitted: a shard is annotated as soon as its kept
+    and each shard's annotation, made or under way: a shard is annotated as soon as its kept
     seeds are settled (`Collection.settled`), while later shards are still simulated.
+
+    The collect task annotates what it simulates as it goes (`Collected.annotated`). That
+    annotation stands when it covers the shard's settled seeds; otherwise (the shard got
+    more seeds in a later wave, or nothing was simulated) it is discarded and an annotate
+    task reads the shard's files.
 
     A wave's shards are handed out one per worker at a time, not all at once: tasks start
     in the order they are submitted, so an annotation waits behind at most one shard per
@@ -343,24 +347,31 @@ def _collect(
     collection = Collection.start(config)
     wanted = config.episodes_per_task * len(config.tasks)
     progress = Stage("collect", "episodes solved", wanted, logger)
-    submitted: dict[str, tuple[list[str], PrefectFuture]] = {}
+    early: dict[str, tuple[list[str], Annotated]] = {}  # shard key -> the paths a collect task annotated
+    submitted: dict[str, tuple[list[str], Annotated | PrefectFuture[Annotated]]] = {}
+    running: dict[PrefectFuture[Collected], Shard] = {}
     try:
         while wave := collection.next_wave():
-            queued, running = list(wave), []
+            queued = list(wave)
             while queued or running:
                 while queued and len(running) < max(config.workers, 1):
-                    running.append(collect.submit(queued.pop(0), warehouse))
-                future = next(as_completed(running))
-                running.remove(future)
-                attempts = future.result()
-                collection.add(attempts)
+                    shard = queued.pop(0)
+                    running[collect.submit(shard, warehouse, config, attempt)] = shard
+                future = next(as_completed(list(running)))
+                done = running.pop(future)
+                collected = future.result()
+                collection.add(collected.attempts)
                 progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))
-                for shard, paths in collection.settled(attempts[0].task) if attempts else []:
+                if collected.annotated is not None:
+                    early[done.key] = [a.path for a in collected.attempts], collected.annotated
+                for shard, paths in collection.settled(done.task):
                     if shard.key not in submitted:
-                        submitted[shard.key] = paths, annotate.submit(paths, warehouse, shard.key, config, attempt)
+                        submitted[shard.key] = paths, _annotation(shard.key, paths, early, warehouse, config, attempt)
     except BaseException:
-        for _, future in submitted.values():  # the failed run discards its files: none may still be written after
-            future.wait()
+        # the failed run discards its files: none may still be written after
+        for made in [*running, *(made for _, made in submitted.values())]:
+            if isinstance(made, PrefectFuture):
+                made.wait()
         raise
     progress.finish()
     summary.simulated = sum(a.simulated for tried in collection.attempts.values() for a in tried.values())
@@ -368,7 +379,20 @@ def _collect(
     for key, (paths, _) in submitted.items():
         if units.get(key) != paths:  # settled means final: anything else is a bug, not a retry
             raise RuntimeError(f"shard {key} changed after it was annotated")
-    return units, {key: future for key, (_, future) in submitted.items()}
+    return units, {key: made for key, (_, made) in submitted.items()}
+
+
+def _annotation(
+    part: str, paths: list[str], early: dict[str, tuple[list[str], Annotated]], warehouse: str, config: RunConfig, attempt: str
+) -> Annotated | PrefectFuture[Annotated]:
+    """A settled shard's annotation: the one its collect task made, if that covers exactly
+    the shard's kept seeds, else an annotate task over its files."""
+    made = early.pop(part, None)
+    if made is not None and made[0] == paths:
+        return made[1]
+    if made is not None:
+        discard_annotated(warehouse, part, attempt)
+    return annotate.submit(paths, warehouse, part, config, attempt)
 
 
 def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger) -> dict[str, list[str]]:

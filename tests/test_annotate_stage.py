@@ -7,8 +7,11 @@ from pathlib import Path
 import numpy as np
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
+from llara_data.config import Shard
 from llara_data.record import write_episode
-from llara_data.stages.annotate import annotate_shard
+from llara_data.stages.annotate import TABLES, annotate_shard
+from llara_data.stages.collect import AnnotateAs, collect_shard
+from llara_data.stages.units import annotate_code, annotate_key
 from llara_data.warehouse.parquet import read_table
 from tests.conftest import make_episode
 from tests.test_record import rewrite
@@ -59,3 +62,31 @@ def test_hidden_objects_are_recorded_per_frame(tmp_path: Path) -> None:
     assert frames[("dragged_obj", "front")]["hidden_object_ids"] == []
     boxes = read_table(tmp_path / "wh", "boxes").to_pylist()
     assert not [b for b in boxes if b["frame"] == "1" and b["object_id"] == 7]
+
+
+def test_a_shard_annotated_while_collected_has_the_rows_of_one_annotated_from_its_files(tmp_path: Path) -> None:
+    """The collect stage's early annotation, from the episodes in memory (and from the file
+    for a seed an earlier run recorded), against the annotate stage reading every file back."""
+    early, late = tmp_path / "early", tmp_path / "late"
+    collect_shard(Shard("rotate", "L1", 0, (1,)), early)  # recorded before: read back, not simulated
+    for task in ("visual_manipulation", "rotate", "sweep_without_exceeding"):
+        shard = Shard(task, "L1", 0, (0, 1))
+        collected = collect_shard(shard, early, AnnotateAs("run", "llara", "a1"))
+        assert [a.simulated for a in collected.attempts] == [True, task != "rotate"]
+        counts, work = collected.annotated
+        paths = [a.path for a in collected.attempts]
+        assert work.units[f"annotate/{shard.key}"]["key"] == annotate_key(paths, "llara", annotate_code())
+        copies = [late / Path(p).relative_to(early) for p in paths]
+        for path, copy in zip(paths, copies, strict=True):
+            copy.parent.mkdir(parents=True, exist_ok=True)
+            copy.write_bytes(Path(path).read_bytes())
+        assert annotate_shard([str(c) for c in copies], late, shard.key, "run", attempt="a1") == counts
+    for table in (*TABLES, "rejects"):
+        assert read_table(early, table, attempt="a1").equals(read_table(late, table, attempt="a1")), table
+
+
+def test_nothing_simulated_means_no_early_annotation(tmp_path: Path) -> None:
+    shard = Shard("rotate", "L1", 0, (0,))
+    assert collect_shard(shard, tmp_path).annotated is None  # not asked for
+    assert collect_shard(shard, tmp_path, AnnotateAs("run", "llara", "a1")).annotated is None  # all recorded before
+    assert read_table(tmp_path, "episodes", attempt="a1").num_rows == 0

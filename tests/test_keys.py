@@ -55,7 +55,7 @@ def edit(path: Path) -> None:
 
 def collect(warehouse: Path) -> dict[str, bool]:
     """task -> whether its one episode was simulated (not reused)."""
-    return {task: collect_shard(Shard(task, "L1", 0, (0,)), warehouse)[0].simulated for task in TASKS}
+    return {task: collect_shard(Shard(task, "L1", 0, (0,)), warehouse).attempts[0].simulated for task in TASKS}
 
 
 def test_an_edited_task_module_resimulates_that_task_only(source: Path, tmp_path: Path) -> None:
@@ -100,7 +100,7 @@ def _generate(warehouse: Path, keys: dict[str, str]) -> dict[str, int]:
 
 def test_an_uncommitted_edit_to_a_dataset_module_regenerates_that_dataset_only(source: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    attempts = collect_shard(Shard("visual_manipulation", "L1", 0, (0, 1)), warehouse)
+    attempts = collect_shard(Shard("visual_manipulation", "L1", 0, (0, 1)), warehouse).attempts
     attempt = new_attempt()
     _, work = annotate_unit([a.path for a in attempts], warehouse, "p0", "run", "llara", attempt)
     commit(warehouse, attempt, units=work.units)

@@ -5,11 +5,13 @@ of a frame, and the shards annotated while collection goes on."""
 from __future__ import annotations
 
 import random
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from llara_data.config import SHARD_SIZE, RunConfig
-from llara_data.episode import VIEWS
+from llara_data.episode import VIEWS, Episode
 from llara_data.sim import rendering
 from llara_data.sim.cameras import CAMERAS
 from llara_data.sim.prompt_assets import Studio
@@ -94,3 +96,52 @@ def test_each_shard_is_annotated_before_the_next_one_is_collected(harness, tmp_p
     annotated = {task: min(p.stat().st_mtime_ns for p in (warehouse / "boxes").glob(f"part-{task}-*.parquet")) for task in tasks}
     order = sorted(tasks, key=recorded.get)
     assert all(annotated[done] < recorded[later] for done, later in zip(order, order[1:], strict=False))
+
+
+def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(harness, tmp_path, monkeypatch) -> None:
+    """rotate's seed 1 fails, so a second wave adds seed 3 to the shard the first wave
+    annotated early: that annotation is discarded and the shard is read back whole, giving
+    the rows the annotate stage gives over the same files (and no row of the discarded one)."""
+    from llara_data.stages import collect as collect_stage
+    from llara_data.stages.annotate import TABLES, annotate_shard
+    from llara_data.warehouse.parquet import read_table
+    from llara_data_flows.pipeline import run_pipeline
+
+    simulate = collect_stage.simulate_episode
+
+    def seed_1_of_rotate_fails(task: str, seed: int, partition: str) -> Episode:
+        episode = simulate(task, seed, partition)
+        return replace(episode, success=False) if (task, seed) == ("rotate", 1) else episode
+
+    monkeypatch.setattr(collect_stage, "simulate_episode", seed_1_of_rotate_fails)
+    warehouse, again = tmp_path / "wh", tmp_path / "again"
+    tasks = ("rotate", "visual_manipulation")
+    config = RunConfig(tasks=tasks, episodes_per_task=3, datasets=(), audit_episodes=0, warehouse=str(warehouse), workers=1)
+    summary = run_pipeline(config)
+    assert (summary.episodes, summary.simulated, summary.annotated) == (7, 7, 2)
+    episodes = read_table(warehouse, "episodes").to_pylist()
+    assert sorted((e["task"], e["seed"], e["success"]) for e in episodes) == [
+        *(("rotate", seed, seed != 1) for seed in range(4)),
+        *(("visual_manipulation", seed, True) for seed in range(3)),
+    ]
+    for task in tasks:
+        paths = sorted(str(p) for p in (warehouse / "mcap" / task).glob("*.mcap"))
+        annotate_shard(paths, again, f"{task}-L1-000000", summary.run_id)
+
+    def rows(root: Path, table: str) -> list[dict]:
+        kept = [{k: v for k, v in r.items() if k != "mcap_path"} for r in read_table(root, table).to_pylist()]
+        return sorted(kept, key=repr)
+
+    for table in TABLES:
+        assert rows(warehouse, table) == rows(again, table), table
+
+    # Again with seed 3's file gone: only the second wave simulates, and its early annotation
+    # (seed 3 alone) is discarded, since the shard's files are as committed and its
+    # annotation is kept; left in the attempt, it would have replaced the whole shard's rows.
+    (lost,) = [p for p in (warehouse / "mcap" / "rotate").glob("*.mcap") if p.stat().st_mtime_ns == max(
+        q.stat().st_mtime_ns for q in (warehouse / "mcap" / "rotate").glob("*.mcap"))]  # fmt: skip
+    lost.unlink()
+    rerun = run_pipeline(config)
+    assert (rerun.simulated, rerun.annotated, rerun.skipped) == (1, 0, 2)
+    for table in TABLES:
+        assert rows(warehouse, table) == rows(again, table), table

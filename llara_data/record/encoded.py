@@ -25,9 +25,9 @@ class EncodedView(View):
     """A view whose RGB image is still encoded (`data` in `format`), with its mask; the
     pixels are decoded only if `rgb` is asked for."""
 
-    def __init__(self, data: bytes, format: str, segm: np.ndarray, size: tuple[int, int]) -> None:
+    def __init__(self, data: bytes, format: str, segm: np.ndarray, size: tuple[int, int], rgb: np.ndarray | None = None) -> None:
         self.data, self.format, self.segm, self.size = data, format, segm, size  # size: (height, width)
-        self._rgb: np.ndarray | None = None
+        self._rgb = rgb  # the pixels `data` encodes, when they are at hand already
 
     @property  # type: ignore[override]
     def rgb(self) -> np.ndarray:

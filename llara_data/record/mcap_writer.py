@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 from typing import IO, Any
@@ -38,9 +39,7 @@ from llara_data.record.mcap_file import EpisodeMcap
 from llara_data.record.png import encode_png
 
 
-def write_episode(
-    episode: Episode, path: str | Path, recorded: dict[str, str] | None = None, durable: bool = True
-) -> str:
+def write_episode(episode: Episode, path: str | Path, recorded: dict[str, str] | None = None, durable: bool = True) -> str:
     """Write `episode` to `path` (a local path or an fsspec URL) atomically; returns its location.
 
     `recorded` goes into the file's `llara-data` metadata record (`layout.METADATA_NAME`):
@@ -75,6 +74,23 @@ def write_episode(
     with storage.open_atomic(loc, durable) as stream:
         _write(episode, stream, recorded or {})
     return loc
+
+
+def encoded_episode(episode: Episode) -> Episode:
+    """`episode` with every view's image encoded as its MCAP file will hold it (checked as
+    `write_episode` checks it; its pixels kept, so they are never decoded back): written
+    as is, and annotated from memory with the file's own bytes."""
+
+    def encoded(views: dict[str, View], where: str) -> dict[str, View]:
+        out: dict[str, View] = {}
+        for name, view in views.items():
+            data, format, segm = _encoded_pair(view, f"{where} view {name!r}")
+            out[name] = view if isinstance(view, EncodedView) else EncodedView(data, format, segm, segm.shape, view.rgb)
+        return out
+
+    observations = [replace(o, views=encoded(o.views, f"observation {step}")) for step, o in enumerate(episode.observations)]
+    assets = {name: replace(a, views=encoded(a.views, f"prompt asset {name!r}")) for name, a in episode.prompt_assets.items()}
+    return replace(episode, observations=observations, prompt_assets=assets)
 
 
 @cache
@@ -135,9 +151,7 @@ class _EpisodeWriter:
         self._mcap.finish()
 
 
-def _write(
-    episode: Episode, stream: IO[bytes], recorded: dict[str, str], mcap: Callable[[IO[bytes]], Any] = EpisodeMcap
-) -> None:
+def _write(episode: Episode, stream: IO[bytes], recorded: dict[str, str], mcap: Callable[[IO[bytes]], Any] = EpisodeMcap) -> None:
     out = _EpisodeWriter(stream, mcap)
     out.json(layout.TOPIC_EPISODE, 0, _episode_message(episode))
     out.json(layout.TOPIC_OBJECTS, 0, {"objects": [_object_message(obj) for obj in episode.objects]})

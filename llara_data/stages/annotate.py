@@ -1,5 +1,11 @@
 """Annotate: read a shard's MCAP files and write its episode, object, frame, box and action
-rows. It reads only MCAP, so simulated and imported episodes take the same path."""
+rows. It reads only MCAP, so simulated and imported episodes take the same path.
+
+The one exception is a run's own simulation: the collect stage annotates the episodes it
+has just recorded while they are still in memory, with the image bytes it wrote
+(`PartRows.add`), which gives the rows reading the files back would, without decoding
+them again; the annotate stage then redoes a shard from its files only when that early
+annotation does not cover the shard's final episodes."""
 
 from __future__ import annotations
 
@@ -8,13 +14,51 @@ from pathlib import Path
 
 from llara_data import storage
 from llara_data.annotate.rows import Rows, episode_rows
+from llara_data.episode import Episode
 from llara_data.ids import episode_id
 from llara_data.record.mcap_reader import McapEpisodeError, read_episode
 from llara_data.stages.units import Work, annotate_code, annotate_key
-from llara_data.warehouse.manifest import load_units
+from llara_data.warehouse.manifest import attempt_files, load_units, split_name
 from llara_data.warehouse.parquet import write_rows
 
 TABLES = ("episodes", "objects", "prompt_assets", "frames", "boxes", "actions")
+
+
+class PartRows:
+    """The annotation rows of one part, gathered episode by episode: from its MCAP file
+    (`add_file`) or, for an episode the collect stage has just recorded, from memory
+    (`add`), where its views must hold the file's own image bytes
+    (`record.mcap_writer.encoded_episode`) so that both give the same rows."""
+
+    def __init__(self, warehouse: str | Path, run_id: str, convention: str) -> None:
+        self.warehouse, self.run_id, self.convention = warehouse, run_id, convention
+        self.root = storage.location(warehouse)
+        self.rows: Rows = {name: [] for name in (*TABLES, "rejects")}
+
+    def add_file(self, path: str) -> None:
+        """The episode in `path`; an unreadable file becomes a `rejects` row."""
+        try:
+            episode = read_episode(path, keep_encoded=True)  # frames store the file's image bytes as they are
+        except McapEpisodeError as exc:
+            reject = {"source_path": _stored_path(path, self.root), "stage": "annotate", "reason": str(exc)}
+            self.rows["rejects"].append({**reject, "run_id": self.run_id})
+            return
+        self.add(path, episode)
+
+    def add(self, path: str, episode: Episode) -> None:
+        """`episode`, recorded at `path`."""
+        key = episode.source_path if episode.source != "sim" else episode.seed
+        eid = episode_id(episode.source, episode.task, episode.partition, key)
+        for table, new in episode_rows(episode, eid, _stored_path(path, self.root), self.convention).items():
+            self.rows[table].extend(new)
+
+    def write(self, part: str, attempt: str | None) -> dict[str, int]:
+        """Write the rows as part `part` (as files of `attempt`, for its commit); rows per table."""
+        for table in TABLES:
+            if self.rows[table]:
+                write_rows(self.warehouse, table, self.rows[table], part, attempt)
+        write_rows(self.warehouse, "rejects", self.rows["rejects"], _rejects_part(part), attempt)
+        return {table: len(r) for table, r in self.rows.items()}
 
 
 def annotate_shard(
@@ -22,24 +66,35 @@ def annotate_shard(
 ) -> dict[str, int]:
     """Rows per table written for the shard (as files of `attempt`, for its commit);
     unreadable files become `rejects` rows."""
-    rows: Rows = {name: [] for name in (*TABLES, "rejects")}
-    root = storage.location(warehouse)
+    rows = PartRows(warehouse, run_id, convention)
     for path in mcap_paths:
-        stored = _stored_path(path, root)
-        try:
-            episode = read_episode(path, keep_encoded=True)  # frames store the file's image bytes as they are
-        except McapEpisodeError as exc:
-            rows["rejects"].append({"source_path": stored, "stage": "annotate", "reason": str(exc), "run_id": run_id})
-            continue
-        key = episode.source_path if episode.source != "sim" else episode.seed
-        eid = episode_id(episode.source, episode.task, episode.partition, key)
-        for table, new in episode_rows(episode, eid, stored, convention).items():
-            rows[table].extend(new)
-    for table in TABLES:
-        if rows[table]:
-            write_rows(warehouse, table, rows[table], part, attempt)
-    write_rows(warehouse, "rejects", rows["rejects"], f"annotate-{part}", attempt)
-    return {table: len(r) for table, r in rows.items()}
+        rows.add_file(path)
+    return rows.write(part, attempt)
+
+
+def annotated_unit(rows: PartRows, mcap_paths: list[str], part: str, attempt: str) -> tuple[dict[str, int], Work]:
+    """Write rows gathered for the shard of `mcap_paths` and return what `annotate_unit`
+    would for it: the row counts and the unit, keyed by the files' bytes as written."""
+    code = annotate_code()
+    return _written(rows, part, attempt, annotate_key(mcap_paths, rows.convention, code), code)
+
+
+def _written(rows: PartRows, part: str, attempt: str, key: str, code: str) -> tuple[dict[str, int], Work]:
+    counts = rows.write(part, attempt)
+    return counts, Work(done=1, units={f"annotate/{part}": {"key": key, "code": code, "counts": counts}})
+
+
+def discard_annotated(warehouse: str | Path, part: str, attempt: str) -> None:
+    """Remove the files `attempt` wrote for part `part`: an annotation made ahead of time
+    that turned out not to cover the part's final episodes."""
+    for table, name in [*((t, part) for t in TABLES), ("rejects", _rejects_part(part))]:
+        for loc in attempt_files(warehouse, table, attempt):
+            if split_name(loc)[0] == name:
+                storage.remove(loc)
+
+
+def _rejects_part(part: str) -> str:
+    return f"annotate-{part}"
 
 
 def _stored_path(path: str, root: str) -> str:
@@ -61,5 +116,7 @@ def annotate_unit(
     previous = load_units(warehouse).get(name)
     if previous is not None and previous["key"] == key:
         return previous["counts"], Work(skipped=1, units={name: previous})
-    counts = annotate_shard(mcap_paths, warehouse, part, run_id, convention, attempt)
-    return counts, Work(done=1, units={name: {"key": key, "code": code, "counts": counts}})
+    rows = PartRows(warehouse, run_id, convention)
+    for path in mcap_paths:
+        rows.add_file(path)
+    return _written(rows, part, attempt, key, code)

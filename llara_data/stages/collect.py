@@ -21,8 +21,9 @@ from llara_data import storage
 from llara_data.config import SHARD_SIZE, RunConfig, Shard, shards_of
 from llara_data.ids import episode_id
 from llara_data.record.mcap_reader import McapEpisodeError, read_episode_meta
-from llara_data.record.mcap_writer import write_episode
-from llara_data.stages.units import episode_code, episode_recorded
+from llara_data.record.mcap_writer import encoded_episode, write_episode
+from llara_data.stages.annotate import PartRows, annotated_unit
+from llara_data.stages.units import Work, episode_code, episode_recorded
 from llara_data.tasks import TASKS
 from llara_data.tasks.episode_loop import simulate_episode
 from llara_data.warehouse.layout import mcap_path
@@ -45,23 +46,54 @@ class Attempt:
     simulated: bool  # False when an earlier run had already recorded it
 
 
-def collect_shard(shard: Shard, warehouse: str | Path) -> list[Attempt]:
+@dataclass(frozen=True)
+class AnnotateAs:
+    """Where the collect stage writes its early annotation of a shard: the run and its box
+    convention, as files of the run's attempt."""
+
+    run_id: str
+    convention: str
+    attempt: str
+
+
+@dataclass(frozen=True)
+class Collected:
+    """A shard's attempts and, when it was asked for and the shard simulated anything, its
+    annotation, made as it went (`stages.annotate.PartRows`) and written as the shard's
+    part: the row counts and the unit, as `annotate_unit` returns them."""
+
+    attempts: list[Attempt]
+    annotated: tuple[dict[str, int], Work] | None = None
+
+
+def collect_shard(shard: Shard, warehouse: str | Path, annotate_as: AnnotateAs | None = None) -> Collected:
     """Simulate and record the shard's seeds; a seed already recorded with this code and
-    these libraries (the key in its MCAP) is read back instead of simulated again."""
+    these libraries (the key in its MCAP) is read back instead of simulated again.
+
+    With `annotate_as`, each simulated episode is also annotated while still in memory
+    (the files are read back only for seeds not simulated), unless nothing was simulated:
+    the annotate stage then checks whether the shard's annotation is unchanged."""
     attempts = []
     code = episode_code(TASKS[shard.task].__module__)
+    rows = PartRows(warehouse, annotate_as.run_id, annotate_as.convention) if annotate_as else None
     for seed in shard.seeds:
         path = mcap_path(warehouse, shard.task, episode_id("sim", shard.task, shard.partition, seed))
         recorded = episode_recorded(code, shard.task, shard.partition, seed)
         meta = _recorded_meta(path)
         if meta is not None and meta["recorded"].get("key") == recorded["key"]:
             success, simulated = bool(meta["success"]), False
+            if rows:
+                rows.add_file(path)
         else:
-            episode = simulate_episode(shard.task, seed, shard.partition)
+            episode = encoded_episode(simulate_episode(shard.task, seed, shard.partition))  # images encoded once
             write_episode(episode, path, recorded, durable=False)  # the run's commit syncs it
             success, simulated = episode.success, True
+            if rows:
+                rows.add(path, episode)
         attempts.append(Attempt(shard.task, seed, path, success, simulated))
-    return attempts
+    if rows is None or not any(a.simulated for a in attempts):
+        return Collected(attempts)
+    return Collected(attempts, annotated_unit(rows, [a.path for a in attempts], shard.key, annotate_as.attempt))
 
 
 def _recorded_meta(path: str) -> dict | None:
