@@ -46,6 +46,7 @@ PRELOAD = [
     "llara_data.stages.generate",
     "llara_data.stages.audit",
     "llara_data.policy.evaluation",
+    "pyarrow.dataset",  # a worker's first Parquet read imports it, and pandas with it (about 0.3 s)
 ]
 
 _pool: ProcessPoolExecutor | None = None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib
 import os
 import signal
 import sys
@@ -140,6 +141,12 @@ def start_embedded_server() -> EmbeddedServer | None:
     return embedded_server.start()
 
 
+# What this process imports while the server boots rather than in the run's closing stages,
+# which it runs one after another: its first Parquet read (the mix) imports pyarrow.dataset,
+# and pandas with it (about 0.3 s).
+IMPORT_WHILE_WAITING = ("pyarrow.dataset",)
+
+
 def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
     """Start the forkserver of a run's `workers` (`llara_data_flows.workers`), then wait
     until the embedded server (if this command started one) answers: the forkserver's
@@ -147,6 +154,8 @@ def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
     from llara_data_flows.workers import start_forkserver
 
     start_forkserver(workers)
+    for module in IMPORT_WHILE_WAITING:
+        importlib.import_module(module)
     if server is not None:
         key, default = STARTUP_TIMEOUT
         server.wait_ready(float(os.environ.get(key) or _prefect_profile_sets(key) or default))
