@@ -13,7 +13,9 @@ command line, against its floor, the simulation alone of the same seeds.
    PREFECT_HOME: per stage (collect, annotate, generate, ...) the wall-clock span from its
    first task's start to its last task's end, the summed task time, seconds per episode and
    the share of the end-to-end time; "outside the flow" is what the command spent before
-   and after the flow run (interpreter, server start and stop). PREFECT_HOME is first
+   and after the flow run (interpreter, server start and stop). A simulated shard is
+   annotated inside its collect task, so a fresh build's table has no annotate row: its
+   cost is in collect's. PREFECT_HOME is first
    prepared by a one-episode run (not timed): Prefect builds its database on first use, a
    one-time cost of a new machine, not of a build.
 3. The floor: `simulate_episode` for exactly the seeds the run simulated (the warehouse's
