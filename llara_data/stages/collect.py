@@ -10,6 +10,10 @@ so the same rows come out whatever the number of workers.
 An episode already recorded is reused only if the key in its MCAP (`stages.units.
 episode_recorded`: the simulator, task and recorder code, seed, partition and library
 versions) is the key this code would write; otherwise it is simulated again and replaced.
+
+A run also has each shard annotated here, as it is simulated (`AnnotateAs`), while its
+episodes are still in memory; the flow keeps that annotation if the shard's seeds turn out
+final, and otherwise has the annotate stage redo the shard from its files.
 """
 
 from __future__ import annotations
