@@ -1,11 +1,11 @@
 """Annotate: read a shard's MCAP files and write its episode, object, frame, box and action
 rows. It reads only MCAP, so simulated and imported episodes take the same path.
 
-The exception is a run that writes the episodes itself: the collect stage and the VIMA and
-COCO imports annotate each episode they have just recorded while it is still in memory,
-with the image bytes they wrote (`PartRows.add`), which gives the rows reading the file
-back would, without decoding it again. The annotate stage then redoes a part from its files
-only when that early annotation does not cover the part's final episodes."""
+The one exception is a run's own simulation: the collect stage annotates the episodes it
+has just recorded while they are still in memory, with the image bytes it wrote
+(`PartRows.add`), which gives the rows reading the files back would, without decoding
+them again; the annotate stage then redoes a shard from its files only when that early
+annotation does not cover the shard's final episodes."""
 
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ class AnnotateAs:
 
 class PartRows:
     """The annotation rows of one part, gathered episode by episode: from its MCAP file
-    (`add_file`) or, for an episode a stage has just recorded, from memory (`add`), where
-    its views must hold the file's own image bytes
+    (`add_file`) or, for an episode the collect stage has just recorded, from memory
+    (`add`), where its views must hold the file's own image bytes
     (`record.mcap_writer.encoded_episode`) so that both give the same rows."""
 
     def __init__(self, warehouse: str | Path, run_id: str, convention: str) -> None:
