@@ -31,11 +31,11 @@ from llara_data import storage
 from llara_data.config import RunConfig, Shard
 from llara_data.datasets.registry import MAIN_DATASETS
 from llara_data.importers import ImportSummary
-from llara_data.stages.annotate import AnnotateAs, annotate_unit, discard_annotated
+from llara_data.stages.annotate import annotate_unit, discard_annotated
 from llara_data.stages.audit import AuditRecording, make_audit
-from llara_data.stages.collect import Collected, Collection, collect_shard
+from llara_data.stages.collect import AnnotateAs, Collected, Collection, collect_shard
 from llara_data.stages.generate import generate_unit
-from llara_data.stages.imports import ImportUnit, import_annotated, plan_imports, write_import_rejects
+from llara_data.stages.imports import ImportUnit, import_unit, plan_imports, write_import_rejects
 from llara_data.stages.mix import mix_unit
 from llara_data.stages.publish import COMPLETED, FAILED, REJECTED, discard_attempt, publish_run
 from llara_data.stages.summary import RunSummary
@@ -77,8 +77,8 @@ def collect(shard: Shard, warehouse: str, config: RunConfig, attempt: str) -> Co
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
-def import_(unit: ImportUnit, warehouse: str, config: RunConfig, attempt: str) -> tuple[ImportSummary, Annotated | None]:
-    return call(import_annotated, unit, warehouse, AnnotateAs(config.run_id, config.box_convention, attempt))
+def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
+    return call(import_unit, unit, warehouse, run_id)
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
@@ -251,7 +251,7 @@ def _produce(
         elif config.source == "warehouse":
             units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
         else:
-            units, submitted = _import(config, warehouse, attempt, summary, logger)
+            units = _import(config, warehouse, attempt, summary, logger)
         if config.stage == "generate":
             keys = annotated_parts(warehouse)
             summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
@@ -395,22 +395,16 @@ def _annotation(
     return annotate.submit(paths, warehouse, part, config, attempt)
 
 
-def _import(
-    config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger
-) -> tuple[dict[str, list[str]], dict[str, Annotated]]:
-    """Import every unit; MCAP paths by unit key, and the annotations the import tasks made
-    as they wrote (`import_annotated`); rejects written for the attempt."""
+def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger) -> dict[str, list[str]]:
+    """Import every unit; MCAP paths by unit key, rejects written for the attempt."""
     units, rejects = plan_imports(config)
-    futures = {import_.submit(unit, warehouse, config, attempt): unit for unit in units}
+    futures = {import_.submit(unit, warehouse, config.run_id): unit for unit in units}
     paths: dict[str, list[str]] = {}
-    annotated: dict[str, Annotated] = {}
     progress = Stage("import", "units", len(units), logger)
     usable = 0
     for future in as_completed(list(futures)):
-        result, made = future.result()
+        result = future.result()
         paths[futures[future].key] = result.mcap_paths
-        if made is not None:
-            annotated[futures[future].key] = made
         rejects += result.rejects
         usable += len(result.mcap_paths) + result.present
         progress.update(len(paths))
@@ -418,7 +412,7 @@ def _import(
     summary.inputs = usable + len(rejects)
     progress.finish(text=f"{usable}/{summary.inputs} inputs usable")
     write_import_rejects(warehouse, config, rejects, attempt)
-    return {unit.key: paths[unit.key] for unit in units}, annotated
+    return {unit.key: paths[unit.key] for unit in units}
 
 
 def _report_artifacts(warehouse: str, config: RunConfig) -> None:

@@ -9,11 +9,9 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
 from llara_data.config import Shard
 from llara_data.record import write_episode
-from llara_data.stages.annotate import TABLES, AnnotateAs, annotate_shard
-from llara_data.stages.collect import collect_shard
-from llara_data.stages.imports import ImportUnit, import_annotated, import_unit
+from llara_data.stages.annotate import TABLES, annotate_shard
+from llara_data.stages.collect import AnnotateAs, collect_shard
 from llara_data.stages.units import annotate_code, annotate_key
-from llara_data.warehouse.manifest import attempt_files, commit
 from llara_data.warehouse.parquet import read_table
 from tests.conftest import make_episode
 from tests.test_record import rewrite
@@ -92,19 +90,3 @@ def test_nothing_simulated_means_no_early_annotation(tmp_path: Path) -> None:
     assert collect_shard(shard, tmp_path).annotated is None  # not asked for
     assert collect_shard(shard, tmp_path, AnnotateAs("run", "llara", "a1")).annotated is None  # all recorded before
     assert read_table(tmp_path, "episodes", attempt="a1").num_rows == 0
-
-
-def assert_imported_annotation_is_the_files(unit: ImportUnit, tmp_path: Path) -> None:
-    """An import unit annotated as it is written (`import_annotated`) against the same unit
-    imported, then annotated from its files: the same rows in every table; and imported
-    again, unchanged, it is skipped and writes nothing."""
-    early, late = tmp_path / "early", tmp_path / "late"
-    summary, (counts, work) = import_annotated(unit, early, AnnotateAs("run", "llara", "a1"))
-    assert work.done == 1 and counts["episodes"] == len(summary.mcap_paths) > 0
-    assert annotate_shard(import_unit(unit, late, "run").mcap_paths, late, unit.key, "run", attempt="a1") == counts
-    for table in (*TABLES, "rejects"):
-        assert read_table(early, table, attempt="a1").equals(read_table(late, table, attempt="a1")), table
-    commit(early, "a1", units=work.units)
-    again, (same, unchanged) = import_annotated(unit, early, AnnotateAs("run", "llara", "a2"))
-    assert (same, unchanged.done, unchanged.skipped) == (counts, 0, 1) and again.mcap_paths == summary.mcap_paths
-    assert all(attempt_files(early, table, "a2") == [] for table in TABLES)

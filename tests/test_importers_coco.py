@@ -23,9 +23,7 @@ from llara_data.importers.coco import PixelBox, boxes_mask
 from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
-from llara_data.stages.imports import ImportUnit
 from llara_data.warehouse.parquet import read_table
-from tests.test_annotate_stage import assert_imported_annotation_is_the_files
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
 CATEGORIES = [{"id": 1, "name": "duck"}, {"id": 2, "name": "cupcake"}, {"id": 3, "name": "green pepper"}]
@@ -107,10 +105,6 @@ def test_boxes_mask_keeps_every_extent_even_for_identical_and_shared_edge_boxes(
     ]
     extents = pixel_extents(boxes_mask(64, 64, boxes))
     assert {b.object_id: (b.x1, b.y1, b.x2, b.y2) for b in boxes} == {k: v for k, v in extents.items() if k >= 5}
-
-
-def test_a_coco_file_annotated_as_it_is_imported_has_the_rows_of_its_files(coco: Path, tmp_path: Path) -> None:
-    assert_imported_annotation_is_the_files(ImportUnit("coco-test", coco=(str(coco), str(tmp_path / "img"))), tmp_path)
 
 
 def test_import_and_annotate_store_the_sizes_and_boxes(coco: Path, tmp_path: Path) -> None:

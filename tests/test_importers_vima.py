@@ -26,11 +26,9 @@ from llara_data.importers import (
 from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
-from llara_data.stages.imports import ImportUnit
 from llara_data.text.coordinates import table_to_front_pixel
 from llara_data.warehouse.parquet import read_table
 from tests.synthetic_episodes import vima_bench_stand_ins, write_synthetic_episode
-from tests.test_annotate_stage import assert_imported_annotation_is_the_files
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
 STEPS = {"rearrange": 2, "rotate": 3}  # task -> steps of its synthetic episodes
@@ -282,16 +280,6 @@ def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dat
     assert any("<p>wooden bowl</p>" in r["human"] for r in inbc)
 
 
-def test_a_unit_annotated_as_it_is_imported_has_the_rows_of_its_files(dataset: Path, tmp_path: Path) -> None:
-    sources, _ = find_vima_episodes([dataset])
-    assert_imported_annotation_is_the_files(ImportUnit("vima-test", vima=tuple(sources)), tmp_path)
-
-
-def test_vima_sample_annotated_as_it_is_imported_has_the_rows_of_its_files(tmp_path: Path, shared_data) -> None:
-    sources, _ = find_vima_episodes([shared_data("vima-sample")])
-    assert_imported_annotation_is_the_files(ImportUnit("vima-sample", vima=tuple(sources)), tmp_path)
-
-
 def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data) -> None:
     """The 13 real episodes: nothing rejected; every pick in the moved object's box.
 
@@ -321,7 +309,9 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
         assert front["x1"] - 5 <= col <= front["x2"] + 5 and front["y1"] - 5 <= row <= front["y2"] + 5
         misses += not (front["x1"] <= col <= front["x2"] and front["y1"] <= row <= front["y2"])
     assert misses <= 1
-    produced = {name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] for name in ("inbc", "loc", "det")}
+    produced = {
+        name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] for name in ("inbc", "loc", "det")
+    }
     assert produced["inbc"] == len(actions) and produced["loc"] > produced["det"] > 0
 
     # VIMA's JPEG frames reach the frames table as the files hold them, named .jpg; the

@@ -7,14 +7,13 @@ the rest still import.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from llara_data.episode import Episode
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
-from llara_data.record.mcap_writer import encoded_episode
 from llara_data.warehouse.layout import mcap_path
 
 IMPORT_STAGE = "import"
@@ -68,19 +67,10 @@ def reject_row(source_path: str, reason: str, run_id: str) -> dict[str, str]:
     return {"source_path": source_path, "stage": IMPORT_STAGE, "reason": reason, "run_id": run_id}
 
 
-Recorded = Callable[[str, Episode], None]  # told of each episode written: its path, and the episode
-
-
-def record_results(
-    results: Iterable[ImportResult], warehouse: str | Path, run_id: str, recorded: Recorded | None = None
-) -> ImportSummary:
+def record_results(results: Iterable[ImportResult], warehouse: str | Path, run_id: str) -> ImportSummary:
     """Write each imported episode to `<warehouse>/mcap/<task>/<episode_id>.mcap` and collect
     the rejects. An episode the MCAP writer refuses (ValueError) is rejected too; an
-    OSError (disk full, no permission) is not about the input and propagates.
-
-    `recorded` is called after each write with the episode as its file holds it (every
-    image encoded, `encoded_episode`), so that it can be annotated without reading the file
-    back."""
+    OSError (disk full, no permission) is not about the input and propagates."""
     summary = ImportSummary()
     for result in results:
         if isinstance(result, Rejected):
@@ -94,6 +84,4 @@ def record_results(
             summary.rejects.append(reject_row(result.source_path, f"cannot record the episode: {exc}", run_id))
             continue
         summary.mcap_paths.append(str(path))
-        if recorded is not None:
-            recorded(str(path), encoded_episode(episode))
     return summary

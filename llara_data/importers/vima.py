@@ -53,15 +53,7 @@ import numpy as np
 from PIL import Image
 
 from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Action, Episode, ObjectInfo, Observation, PromptAsset, View
-from llara_data.importers.results import (
-    IMPORT_PARTITION,
-    Imported,
-    ImportResult,
-    ImportSummary,
-    Recorded,
-    Rejected,
-    record_results,
-)
+from llara_data.importers.results import IMPORT_PARTITION, Imported, ImportResult, ImportSummary, Rejected, record_results
 from llara_data.importers.safe_pickle import UnsafePickleError, safe_loads
 from llara_data.importers.zip_archive import ZipEntry, ZipMemberError, list_members, read_member
 from llara_data.record.encoded import EncodedView, UnreadableImage, verify_jpeg
@@ -223,12 +215,9 @@ def import_vima(paths: Iterable[str | Path], warehouse: str | Path, run_id: str)
     return record_results(iter_vima_episodes(paths), warehouse, run_id)
 
 
-def import_vima_sources(
-    sources: Sequence[VimaSource], warehouse: str | Path, run_id: str, recorded: Recorded | None = None
-) -> ImportSummary:
-    """`import_vima` for episodes already found: the unit of work a worker runs (`recorded`:
-    as for `record_results`)."""
-    return record_results((load_vima_episode(s) for s in sources), warehouse, run_id, recorded)
+def import_vima_sources(sources: Sequence[VimaSource], warehouse: str | Path, run_id: str) -> ImportSummary:
+    """`import_vima` for episodes already found: the unit of work a worker runs."""
+    return record_results((load_vima_episode(s) for s in sources), warehouse, run_id)
 
 
 def load_vima_episode(source: VimaSource) -> ImportResult:

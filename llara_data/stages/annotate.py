@@ -10,8 +10,6 @@ annotation does not cover the shard's final episodes."""
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 from llara_data import storage
@@ -24,16 +22,6 @@ from llara_data.warehouse.manifest import attempt_files, load_units, split_name
 from llara_data.warehouse.parquet import write_rows
 
 TABLES = ("episodes", "objects", "prompt_assets", "frames", "boxes", "actions")
-
-
-@dataclass(frozen=True)
-class AnnotateAs:
-    """Where a stage that records episodes (collect, import) writes their annotation as it
-    goes: the run and its box convention, as files of the run's attempt."""
-
-    run_id: str
-    convention: str
-    attempt: str
 
 
 class PartRows:
@@ -85,9 +73,15 @@ def annotate_shard(
 
 
 def annotated_unit(rows: PartRows, mcap_paths: list[str], part: str, attempt: str) -> tuple[dict[str, int], Work]:
-    """`annotate_unit` for rows gathered from memory for the part of `mcap_paths` (keyed by
-    the files' bytes as written): they are written unless the part is unchanged."""
-    return _unit(mcap_paths, rows.warehouse, part, rows.convention, attempt, lambda: rows)
+    """Write rows gathered for the shard of `mcap_paths` and return what `annotate_unit`
+    would for it: the row counts and the unit, keyed by the files' bytes as written."""
+    code = annotate_code()
+    return _written(rows, part, attempt, annotate_key(mcap_paths, rows.convention, code), code)
+
+
+def _written(rows: PartRows, part: str, attempt: str, key: str, code: str) -> tuple[dict[str, int], Work]:
+    counts = rows.write(part, attempt)
+    return counts, Work(done=1, units={f"annotate/{part}": {"key": key, "code": code, "counts": counts}})
 
 
 def discard_annotated(warehouse: str | Path, part: str, attempt: str) -> None:
@@ -116,24 +110,13 @@ def annotate_unit(
 ) -> tuple[dict[str, int], Work]:
     """`annotate_shard`, skipped when the shard's MCAP files and the annotation code are
     unchanged since the last commit; returns the row counts and the unit's key for the next run."""
-
-    def from_files() -> PartRows:
-        rows = PartRows(warehouse, run_id, convention)
-        for path in mcap_paths:
-            rows.add_file(path)
-        return rows
-
-    return _unit(mcap_paths, warehouse, part, convention, attempt, from_files)
-
-
-def _unit(
-    mcap_paths: list[str], warehouse: str | Path, part: str, convention: str, attempt: str, rows: Callable[[], PartRows]
-) -> tuple[dict[str, int], Work]:
     name = f"annotate/{part}"
     code = annotate_code()
     key = annotate_key(mcap_paths, convention, code)
     previous = load_units(warehouse).get(name)
     if previous is not None and previous["key"] == key:
         return previous["counts"], Work(skipped=1, units={name: previous})
-    counts = rows().write(part, attempt)
-    return counts, Work(done=1, units={name: {"key": key, "code": code, "counts": counts}})
+    rows = PartRows(warehouse, run_id, convention)
+    for path in mcap_paths:
+        rows.add_file(path)
+    return _written(rows, part, attempt, key, code)

@@ -26,7 +26,7 @@ from llara_data.config import SHARD_SIZE, RunConfig, Shard, shards_of
 from llara_data.ids import episode_id
 from llara_data.record.mcap_reader import McapEpisodeError, read_episode_meta
 from llara_data.record.mcap_writer import encoded_episode, write_episode
-from llara_data.stages.annotate import AnnotateAs, PartRows, annotated_unit
+from llara_data.stages.annotate import PartRows, annotated_unit
 from llara_data.stages.units import Work, episode_code, episode_recorded
 from llara_data.tasks import TASKS
 from llara_data.tasks.episode_loop import simulate_episode
@@ -51,10 +51,20 @@ class Attempt:
 
 
 @dataclass(frozen=True)
+class AnnotateAs:
+    """Where the collect stage writes its early annotation of a shard: the run and its box
+    convention, as files of the run's attempt."""
+
+    run_id: str
+    convention: str
+    attempt: str
+
+
+@dataclass(frozen=True)
 class Collected:
     """A shard's attempts and, when it was asked for and the shard simulated anything, its
     annotation, made as it went (`stages.annotate.PartRows`) and written as the shard's
-    part unless unchanged: the row counts and the unit, as `annotate_unit` returns them."""
+    part: the row counts and the unit, as `annotate_unit` returns them."""
 
     attempts: list[Attempt]
     annotated: tuple[dict[str, int], Work] | None = None

@@ -1,7 +1,6 @@
 """Import: VIMA-Data episodes, COCO-boxed images or MCAP files of our layout into the
 warehouse's MCAP files, in units of work that then go through the same annotate and
-generate stages as simulated shards. A run annotates VIMA and COCO units as it writes them
-(`import_annotated`), as the collect stage does its shards."""
+generate stages as simulated shards."""
 
 from __future__ import annotations
 
@@ -13,8 +12,6 @@ from llara_data.ids import stable_id
 from llara_data.importers import ImportSummary, VimaSource, find_vima_episodes, import_coco, import_vima_sources
 from llara_data.importers.mcap import find_mcap_files, import_mcap_files
 from llara_data.importers.results import reject_row
-from llara_data.stages.annotate import AnnotateAs, PartRows, annotated_unit
-from llara_data.stages.units import Work
 from llara_data.warehouse.parquet import write_rows
 
 
@@ -54,24 +51,6 @@ def import_unit(unit: ImportUnit, warehouse: str | Path, run_id: str) -> ImportS
     if unit.mcap:
         return import_mcap_files(unit.mcap, warehouse, run_id, unit.key)
     return import_vima_sources(unit.vima, warehouse, run_id)
-
-
-def import_annotated(
-    unit: ImportUnit, warehouse: str | Path, annotate_as: AnnotateAs
-) -> tuple[ImportSummary, tuple[dict[str, int], Work] | None]:
-    """`import_unit`, with the unit's episodes annotated as they are written, from memory,
-    as its part (`stages.annotate.annotated_unit`); None for an MCAP import, whose files are
-    annotated from what they hold, or a unit with nothing to annotate."""
-    if unit.mcap:
-        return import_unit(unit, warehouse, annotate_as.run_id), None
-    rows = PartRows(warehouse, annotate_as.run_id, annotate_as.convention)
-    if unit.coco is not None:
-        summary = import_coco(unit.coco[0], unit.coco[1], warehouse, annotate_as.run_id, rows.add)
-    else:
-        summary = import_vima_sources(unit.vima, warehouse, annotate_as.run_id, rows.add)
-    if not summary.mcap_paths:
-        return summary, None
-    return summary, annotated_unit(rows, summary.mcap_paths, unit.key, annotate_as.attempt)
 
 
 def write_import_rejects(warehouse: str | Path, config: RunConfig, rejects: list[dict[str, str]], attempt: str) -> list[str]:
