@@ -15,6 +15,8 @@ the flows) only inside the commands that run them.
 
 from __future__ import annotations
 
+import gc
+
 from llara_data import storage
 from llara_data.cli import pipeline, schedule, warehouse
 from llara_data.cli.audit import AUDIT
@@ -44,7 +46,7 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the `llara-data` console script."""
+    """One command, its exit code returned (what tests call in-process)."""
     args = build_parser().parse_args(argv)
     handle_stop_signals()
     if getattr(args, "warehouse", None) is not None:  # a path or URL, checked before any command runs
@@ -55,6 +57,18 @@ def main(argv: list[str] | None = None) -> int:
         _follow_a_move(args.warehouse)
     run = next(command.run for command in COMMANDS if command.name == args.command)
     return run(args)
+
+
+def console() -> int:
+    """The `llara-data` console script and `python -m llara_data.cli`: `main`, then an exit
+    that does not wait for the garbage collector. A run leaves millions of objects behind
+    (Prefect's, pyarrow's, pandas'), and the interpreter's last collections at exit would
+    walk them all, about 0.4 s after a run has printed its summary; frozen first, they are
+    skipped. Exit handlers and stream flushes run as usual, and objects still free by
+    reference count; only reference cycles are left to the operating system."""
+    code = main()
+    gc.freeze()
+    return code
 
 
 def _follow_a_move(warehouse: str) -> None:

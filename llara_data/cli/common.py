@@ -141,10 +141,11 @@ def start_embedded_server() -> EmbeddedServer | None:
     return embedded_server.start()
 
 
-# What this process imports while the server boots rather than in the run's closing stages,
-# which it runs one after another: its first Parquet read (the mix) imports pyarrow.dataset,
-# and pandas with it (about 0.3 s).
-IMPORT_WHILE_WAITING = ("pyarrow.dataset",)
+# What this process imports while the server boots rather than later, when the run waits
+# on it: its first Parquet read (the mix) imports pyarrow.dataset, and pandas with it (about
+# 0.3 s), and Prefect, starting the flow, encodes its parameters with FastAPI's encoder,
+# importing FastAPI (about 0.12 s).
+IMPORT_WHILE_WAITING = ("pyarrow.dataset", "fastapi.encoders")
 
 
 def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
@@ -155,7 +156,8 @@ def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
 
     start_forkserver(workers)
     for module in IMPORT_WHILE_WAITING:
-        importlib.import_module(module)
+        with contextlib.suppress(ImportError):  # only ahead of time: whoever needs it imports it then
+            importlib.import_module(module)
     if server is not None:
         key, default = STARTUP_TIMEOUT
         server.wait_ready(float(os.environ.get(key) or _prefect_profile_sets(key) or default))
