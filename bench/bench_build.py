@@ -2,6 +2,7 @@
 command line, against its floor, the simulation alone of the same seeds.
 
     python -m bench.bench_build [--episodes-per-task 100] [--workers 2] [--out FILE]
+    python -m bench.bench_build --episodes-per-task 400 --scaling-from 100 --no-floor
     python -m bench.bench_build --import-vima DIR [--copies 30] [--workers 1]
 
 1. `llara-data run --tasks all --episodes-per-task N --workers W` runs in a subprocess with
@@ -22,6 +23,12 @@ command line, against its floor, the simulation alone of the same seeds.
    `episodes` table), on W processes, nothing recorded. The oracle's outcomes are checked
    against the run's rows. Reported: end-to-end / simulation-only, and the non-simulation
    work (end-to-end minus simulation-only) as a fraction of simulation-only.
+
+With `--scaling-from N`, a build of N episodes per task runs first (no floor), and
+`scaling` compares the two: the rate at the large size over the rate at the small one, the
+same for peak memory, and the straight line through the two end-to-end times, whose slope
+is the marginal cost of an episode and whose intercept what every run costs whatever its
+size (starting, Prefect's server, the closing stages).
 
 With `--import-vima DIR` (VIMA-Data task folders, e.g. the shared sample) the command is
 `llara-data import vima` instead, over `--copies` copies of every episode (each copy its
@@ -345,17 +352,9 @@ def copy_vima(source: Path, root: Path, copies: int) -> list[str]:
     return [str(p) for p in sorted(root.iterdir())]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes-per-task", type=int, default=100)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--tasks", default="all")
-    parser.add_argument("--no-floor", action="store_true", help="skip the simulation-only measurement")
-    parser.add_argument("--import-vima", type=Path, help="VIMA-Data folder: benchmark `llara-data import vima` instead")
-    parser.add_argument("--copies", type=int, default=30, help="with --import-vima: copies of each episode")
-    parser.add_argument("--verify", action="store_true", help="after timing: `llara-data check` and `rerun mcap check`")
-    parser.add_argument("--out", type=Path)
-    args = parser.parse_args()
+def build(args: argparse.Namespace, episodes_per_task: int) -> dict[str, Any]:
+    """One timed build (or import) in a fresh warehouse and PREFECT_HOME, with its floor
+    unless --no-floor: the result's JSON fields."""
     from llara_data.warehouse.sql import query
 
     load_before = os.getloadavg()
@@ -366,7 +365,7 @@ def main() -> None:
             inputs = copy_vima(args.import_vima, Path(tmp) / "vima", args.copies)
             cli_args = ["import", "vima", *inputs]
         else:
-            cli_args = ["run", "--tasks", args.tasks, "--episodes-per-task", str(args.episodes_per_task)]
+            cli_args = ["run", "--tasks", args.tasks, "--episodes-per-task", str(episodes_per_task)]
         cli_args += ["--workers", str(args.workers), "--warehouse", str(warehouse)]
         warm = ["run", "--tasks", "visual_manipulation", "--episodes-per-task", "1", "--audit", "0", "--datasets", "inbc"]
         run_cli([*warm, "--workers", "1", "--warehouse", str(Path(tmp) / "warm-up")], prefect_home)
@@ -429,6 +428,51 @@ def main() -> None:
             }
             result["end_to_end_over_simulation_only"] = round(total / floor, 3)
             result["non_simulation_over_simulation_only"] = round((total - floor) / floor, 3)
+    return result
+
+
+def scaling(small: dict[str, Any], large: dict[str, Any]) -> dict[str, Any]:
+    """How a build scales from the small size to the large one, both measured in this run:
+    the ratios of rate and peak memory, and the straight line through the two end-to-end
+    times (the per-episode cost is its slope, the cost of a run whatever its size its
+    intercept)."""
+    n1, n2 = small["episodes_simulated"], large["episodes_simulated"]
+    t1, t2 = small["end_to_end_seconds"], large["end_to_end_seconds"]
+    slope = (t2 - t1) / (n2 - n1)
+    return {
+        "episodes": [n1, n2],
+        "episodes_per_s": [small["episodes_per_s"], large["episodes_per_s"]],
+        "rate_ratio": round(large["episodes_per_s"] / small["episodes_per_s"], 3),
+        "peak_pss_mib_summed": [small["peak_pss_mib_summed"], large["peak_pss_mib_summed"]],
+        "peak_pss_ratio": round(large["peak_pss_mib_summed"] / small["peak_pss_mib_summed"], 3),
+        "marginal_ms_per_episode": round(1000 * slope, 2),
+        "seconds_whatever_the_size": round(t1 - n1 * slope, 2),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes-per-task", type=int, default=100)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--tasks", default="all")
+    parser.add_argument("--no-floor", action="store_true", help="skip the simulation-only measurement")
+    parser.add_argument("--import-vima", type=Path, help="VIMA-Data folder: benchmark `llara-data import vima` instead")
+    parser.add_argument("--copies", type=int, default=30, help="with --import-vima: copies of each episode")
+    parser.add_argument("--verify", action="store_true", help="after timing: `llara-data check` and `rerun mcap check`")
+    parser.add_argument(
+        "--scaling-from", type=int, metavar="N", help="first build N episodes per task (no floor) and compare the two sizes"
+    )
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    if args.scaling_from is not None and (args.import_vima or args.scaling_from == args.episodes_per_task):
+        parser.error("--scaling-from needs a simulated build of another size")
+    small = None
+    if args.scaling_from is not None:
+        small = build(argparse.Namespace(**{**vars(args), "no_floor": True, "verify": False}), args.scaling_from)
+    result = build(args, args.episodes_per_task)
+    if small is not None:
+        result["scaling"] = scaling(small, result)
+        result["smaller_build"] = {key: value for key, value in small.items() if key != "pss_mib_timeline"}
     name = f"build_{args.tasks.replace(',', '_')}_{args.episodes_per_task}x{args.workers}w"
     if args.import_vima:
         name = f"build_import_vima_{args.copies}copies_{args.workers}w"
