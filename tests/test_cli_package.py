@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import subprocess
 import sys
 from pathlib import Path
@@ -34,6 +35,24 @@ def test_python_dash_m_runs_the_same_command_line() -> None:
     bad = subprocess.run([sys.executable, "-m", "llara_data.cli", "run", "--nope"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == USAGE_ERROR and bad.stdout == ""
     assert bad.stderr == "llara-data: error: unrecognized arguments: --nope (see llara-data --help)\n"
+
+
+def test_the_console_script_runs_main_and_exits_with_its_code_and_the_collector_frozen(monkeypatch) -> None:
+    """The declared script is `console`: `main`'s exit code, with every object then frozen
+    (the interpreter's last collections at exit skip them)."""
+    import tomllib
+
+    import llara_data.cli as cli
+
+    scripts = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts["llara-data"] == "llara_data.cli:console"
+    monkeypatch.setattr(cli, "main", lambda: 3)
+    gc.unfreeze()
+    try:
+        assert cli.console() == 3
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
 
 
 @pytest.mark.parametrize("command", ["run", "generate"])
