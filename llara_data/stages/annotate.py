@@ -66,10 +66,14 @@ def annotate_shard(
 ) -> dict[str, int]:
     """Rows per table written for the shard (as files of `attempt`, for its commit);
     unreadable files become `rejects` rows."""
+    return _from_files(mcap_paths, warehouse, run_id, convention).write(part, attempt)
+
+
+def _from_files(mcap_paths: list[str], warehouse: str | Path, run_id: str, convention: str) -> PartRows:
     rows = PartRows(warehouse, run_id, convention)
     for path in mcap_paths:
         rows.add_file(path)
-    return rows.write(part, attempt)
+    return rows
 
 
 def annotated_unit(rows: PartRows, mcap_paths: list[str], part: str, attempt: str) -> tuple[dict[str, int], Work]:
@@ -116,7 +120,4 @@ def annotate_unit(
     previous = load_units(warehouse).get(name)
     if previous is not None and previous["key"] == key:
         return previous["counts"], Work(skipped=1, units={name: previous})
-    rows = PartRows(warehouse, run_id, convention)
-    for path in mcap_paths:
-        rows.add_file(path)
-    return _written(rows, part, attempt, key, code)
+    return _written(_from_files(mcap_paths, warehouse, run_id, convention), part, attempt, key, code)
