@@ -102,8 +102,10 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     """rotate's seed 1 fails, so a second wave adds seed 3 to the shard the first wave
     annotated early: that annotation is discarded and the shard is read back whole, giving
     the rows the annotate stage gives over the same files (and no row of the discarded one)."""
+    from llara_data.ids import episode_id
     from llara_data.stages import collect as collect_stage
     from llara_data.stages.annotate import TABLES, annotate_shard
+    from llara_data.warehouse.layout import mcap_path
     from llara_data.warehouse.parquet import read_table
     from llara_data_flows.pipeline import run_pipeline
 
@@ -138,9 +140,7 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     # Again with seed 3's file gone: only the second wave simulates, and its early annotation
     # (seed 3 alone) is discarded, since the shard's files are as committed and its
     # annotation is kept; left in the attempt, it would have replaced the whole shard's rows.
-    (lost,) = [p for p in (warehouse / "mcap" / "rotate").glob("*.mcap") if p.stat().st_mtime_ns == max(
-        q.stat().st_mtime_ns for q in (warehouse / "mcap" / "rotate").glob("*.mcap"))]  # fmt: skip
-    lost.unlink()
+    Path(mcap_path(str(warehouse), "rotate", episode_id("sim", "rotate", "L1", 3))).unlink()
     rerun = run_pipeline(config)
     assert (rerun.simulated, rerun.annotated, rerun.skipped) == (1, 0, 2)
     for table in TABLES:
