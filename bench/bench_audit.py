@@ -20,6 +20,7 @@ from pathlib import Path
 
 from bench.common import peak_rss_mb, write_result
 from llara_data.stages.audit import audit_warehouse
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 
 
@@ -28,7 +29,7 @@ def make_warehouse(root: Path, episodes: int) -> Path:
     warehouse = root / "warehouse"
     env = {**os.environ, "PREFECT_HOME": str(root / "prefect-home")}
     command = [
-        sys.executable, "-c", "from llara_data.cli import main; raise SystemExit(main())",
+        sys.executable, "-c", "from llara_data_cli import main; raise SystemExit(main())",
         "run", "--episodes-per-task", str(episodes), "--audit", "0", "--warehouse", str(warehouse),
     ]  # fmt: skip
     subprocess.run(command, cwd=root, env=env, check=True, stdout=subprocess.DEVNULL, timeout=1800)
@@ -47,11 +48,11 @@ def main() -> None:
         start = time.perf_counter()
         warehouse = args.warehouse or make_warehouse(root, args.episodes)
         make_s = time.perf_counter() - start
-        available = read_table(warehouse, "episodes").num_rows
+        available = read_table(Warehouse.at(warehouse), "episodes").num_rows
         times = []
         for _ in range(args.repeats):
             start = time.perf_counter()
-            result = audit_warehouse(warehouse, episodes=args.episodes, seed=0, out=root / "audit.rrd")
+            result = audit_warehouse(Warehouse.at(warehouse), episodes=args.episodes, seed=0, out=root / "audit.rrd")
             times.append(time.perf_counter() - start)
         steps = sum(e["n_steps"] + 1 for e in result.episodes)  # observations logged
         size = result.path.stat().st_size

@@ -103,7 +103,7 @@ def _process_name(pid: int) -> str:
     """A short role for a process of the run: the module or script it runs."""
     argv = _argv(pid)
     text = " ".join(argv[1:])
-    for role in ("forkserver", "resource_tracker", "uvicorn", "prefect", "llara_data.cli"):
+    for role in ("forkserver", "resource_tracker", "uvicorn", "prefect", "llara_data_cli"):
         if role in text:
             return role
     return (argv[-1] if argv else "?")[:40]
@@ -159,7 +159,7 @@ class MemorySampler(threading.Thread):
             for p in tree:
                 try:
                     self.cpu_ticks[p] = _cpu_ticks(p)
-                    if self.names.get(p, "?") in ("?", "llara_data.cli"):  # a child seen before its exec: look again
+                    if self.names.get(p, "?") in ("?", "llara_data_cli"):  # a child seen before its exec: look again
                         self.names[p], self.parents[p] = _process_name(p), _parent(p)
                 except (OSError, IndexError, ValueError):
                     continue
@@ -226,7 +226,7 @@ def run_cli(args: list[str], prefect_home: Path) -> dict[str, Any]:
     env = {"PREFECT_SERVER_EPHEMERAL_STARTUP_TIMEOUT_SECONDS": "120", **os.environ, "PREFECT_HOME": str(prefect_home)}
     start = time.perf_counter()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "llara_data.cli", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        [sys.executable, "-m", "llara_data_cli", *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
     sampler = MemorySampler(proc.pid)
     sampler.start()
@@ -328,7 +328,7 @@ def verify(warehouse: Path, mcap_files: int = 3) -> dict[str, Any]:
     """Outside the timing: the run's answers re-derived (`llara-data check`), and a few of
     its MCAP files through `rerun mcap check` (the rerun CLI next to this Python)."""
     check = subprocess.run(
-        [sys.executable, "-m", "llara_data.cli", "check", "--warehouse", str(warehouse)], capture_output=True, text=True
+        [sys.executable, "-m", "llara_data_cli", "check", "--warehouse", str(warehouse)], capture_output=True, text=True
     )
     rerun = Path(sys.executable).parent / "rerun"
     files = sorted((warehouse / "mcap").rglob("*.mcap"))
@@ -355,6 +355,7 @@ def copy_vima(source: Path, root: Path, copies: int) -> list[str]:
 def build(args: argparse.Namespace, episodes_per_task: int) -> dict[str, Any]:
     """One timed build (or import) in a fresh warehouse and PREFECT_HOME, with its floor
     unless --no-floor: the result's JSON fields."""
+    from llara_data.warehouse.layout import Warehouse
     from llara_data.warehouse.sql import query
 
     load_before = os.getloadavg()
@@ -377,7 +378,7 @@ def build(args: argparse.Namespace, episodes_per_task: int) -> dict[str, Any]:
         windows = {"before the flow": (0.0, flow_start)}
         windows |= {name: (stage["first_start"], stage["last_end"]) for name, stage in stages.items()}
         windows["after the flow"] = (flow_end, float("inf"))
-        _, rows = query(str(warehouse), "SELECT task, seed, partition, success FROM episodes ORDER BY task, seed")
+        _, rows = query(Warehouse.at(str(warehouse)), "SELECT task, seed, partition, success FROM episodes ORDER BY task, seed")
         mcap_bytes = sum(p.stat().st_size for p in (warehouse / "mcap").rglob("*.mcap"))
         episodes = len(rows)
         total = run["seconds"]

@@ -24,7 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from bench.common import RESULTS, peak_rss_mb, write_result
-from llara_data.config import CORES, SHARD_SIZE
+from llara_data.config import CORES
+from llara_data.stages.waves import SHARD_SIZE
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 
 TASK = "bench_rearrange"
@@ -105,7 +107,7 @@ def build_warehouse(root: Path, n: int, shard_size: int = SHARD_SIZE) -> list[st
             for name, rows in episode(i).items():
                 tables.setdefault(name, []).extend(rows)
         for name, rows in tables.items():
-            write_rows(root, name, rows, part)
+            write_rows(Warehouse.at(root), name, rows, part)
         parts.append(part)
     return parts
 
@@ -115,7 +117,7 @@ def _all(root: Path, parts: list[str]) -> dict[str, int]:
     from llara_data.datasets.registry import DATASETS
     from llara_data.stages.generate import generate_unit
 
-    return {name: generate_unit(name, root, dict.fromkeys(parts, ""), 0, "bench", None)[0] for name in DATASETS}
+    return {name: generate_unit(name, Warehouse.at(root), dict.fromkeys(parts, ""), 0, "bench", None)[0] for name in DATASETS}
 
 
 def _chunk(args: tuple[str, list[str]]) -> dict[str, int]:
@@ -139,7 +141,7 @@ def generate(root: Path, parts: list[str], mode: str) -> dict:
     if mode == "tasks":
         for name in DATASETS:
             t = time.perf_counter()
-            samples = generate_unit(name, root, dict.fromkeys(parts, ""), 0, "bench", None)[0]
+            samples = generate_unit(name, Warehouse.at(root), dict.fromkeys(parts, ""), 0, "bench", None)[0]
             seconds = time.perf_counter() - t
             per_dataset[name] = {"samples": samples, "seconds": round(seconds, 3), "samples_per_s": round(samples / seconds)}
     elif mode == "one_pass":
@@ -182,11 +184,11 @@ def worker(root: Path, parts: list[str], n: int, mode: str) -> dict:
         from llara_data.datasets.mixtures import write_mixtures
 
         start = time.perf_counter()
-        mixed = write_mixtures(root, 0, "bench")
+        mixed = write_mixtures(Warehouse.at(root), 0, "bench")
         out["mixtures"] = {"rows": sum(mixed.values()), "configs": len(mixed), "seconds": round(time.perf_counter() - start, 3)}
         out["peak_rss_mb_after_mixtures"] = round(peak_rss_mb(), 1)
         start = time.perf_counter()
-        mismatches = check_warehouse(root)
+        mismatches = check_warehouse(Warehouse.at(root))
         seconds = time.perf_counter() - start
         out["check"] = {"mismatches": len(mismatches), "seconds": round(seconds, 3), "episodes_per_s": round(n / seconds, 1)}
         out["peak_rss_mb_after_check"] = round(peak_rss_mb(), 1)

@@ -8,7 +8,7 @@ with 1 and then 2 workers, on one Prefect server started for the benchmark (so s
 start-up is not counted), after a small warm-up run. Prefect's cost per task is measured
 with flows of no-op tasks on the same server: on threads (what the pipeline's tasks run
 on) and, for comparison, on Prefect's process pool, which the local runner no longer uses
-(`llara_data_flows.workers` says why).
+(`llara_data.workers` says why).
 
 Prefect and the flow are imported inside `main`: the pipeline's worker processes import
 this module (as they import the console script's), and should not pay for them.
@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     os.environ.setdefault("PREFECT_HOME", tempfile.mkdtemp(prefix="llara-bench-prefect-"))
-    from llara_data.cli.common import PREFECT_DEFAULTS
+    from llara_data_cli.common import PREFECT_DEFAULTS
 
     for key, value in PREFECT_DEFAULTS.items():
         os.environ.setdefault(key, value)

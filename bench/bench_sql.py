@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 
 from bench.common import write_result
-from llara_data.warehouse.manifest import commit, new_attempt
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.views import publish_views
 
 
@@ -28,7 +29,7 @@ def run_sql(warehouse: Path, statement: str, fmt: str, code: Path | None) -> dic
     env = dict(os.environ)
     if code is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(code), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    command = [sys.executable, "-m", "llara_data.cli", "sql", statement, "--format", fmt, "--warehouse", str(warehouse)]
+    command = [sys.executable, "-m", "llara_data_cli", "sql", statement, "--format", fmt, "--warehouse", str(warehouse)]
     start = time.perf_counter()
     with open(os.devnull, "w") as sink:
         process = subprocess.Popen(command, stdout=sink, stderr=subprocess.PIPE, env=env, cwd=warehouse.parent)
@@ -54,8 +55,8 @@ def main() -> None:
     results: dict[str, dict] = {}
     with tempfile.TemporaryDirectory() as scratch:
         warehouse = Path(scratch) / "wh"
-        commit(warehouse, new_attempt())  # an empty, committed warehouse: the query reads no table
-        publish_views(warehouse)
+        Attempt.new(Warehouse.at(warehouse)).commit()  # an empty, committed warehouse: the query reads no table
+        publish_views(Warehouse.at(warehouse))
         for label, code in checkouts.items():
             results[label] = {
                 "code": str(code or Path(__file__).resolve().parent.parent),

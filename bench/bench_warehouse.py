@@ -19,7 +19,8 @@ import numpy as np
 from bench.common import peak_rss_mb, write_result
 from llara_data.annotate.rows import frame_ref, png_bytes
 from llara_data.export.llava import export_llava
-from llara_data.warehouse.manifest import commit
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report import SECTIONS, composition
 from llara_data.warehouse.sql import query
@@ -35,7 +36,7 @@ def build(warehouse: Path, samples: int) -> int:
     per_episode = 2 * len(DATASETS) * 2
     episodes = samples // per_episode
     image = png_bytes(rng.integers(0, 255, (128, 256, 3), dtype=np.uint8))
-    attempt = "bench"
+    attempt = Attempt(Warehouse.at(warehouse), "bench")
     for shard_start in range(0, episodes, SHARD_EPISODES):
         conversations, frames, eps = [], [], []
         for e in range(shard_start, min(episodes, shard_start + SHARD_EPISODES)):
@@ -55,11 +56,11 @@ def build(warehouse: Path, samples: int) -> int:
                              "gpt": "a" * int(rng.integers(50, 300)), "template_id": int(rng.integers(15)),
                              "run_id": "bench"})  # fmt: skip
         part = f"s{shard_start:07d}"
-        write_rows(warehouse, "episodes", eps, part, attempt)
-        write_rows(warehouse, "frames", frames, part, attempt)
-        write_rows(warehouse, "conversations", conversations, part, attempt)
-    commit(warehouse, attempt)
-    publish_views(warehouse)
+        write_rows(attempt, "episodes", eps, part)
+        write_rows(attempt, "frames", frames, part)
+        write_rows(attempt, "conversations", conversations, part)
+    attempt.commit()
+    publish_views(Warehouse.at(warehouse))
     return episodes
 
 
@@ -76,14 +77,14 @@ def main() -> None:
         timings = {}
         for title, sql in SECTIONS.items():
             start = time.perf_counter()
-            query(warehouse, sql)
+            query(Warehouse.at(warehouse), sql)
             timings[title] = round(time.perf_counter() - start, 3)
         start = time.perf_counter()
-        full_report = composition(warehouse)
+        full_report = composition(Warehouse.at(warehouse))
         report_s = time.perf_counter() - start
         samples = sum(r[2] for s in full_report if s.title == "samples per dataset and variant" for r in s.rows)
         start = time.perf_counter()
-        summary = export_llava(warehouse, "loc", Path(tmp) / "export")
+        summary = export_llava(Warehouse.at(warehouse), "loc", Path(tmp) / "export")
         export_s = time.perf_counter() - start
     write_result(
         "warehouse",

@@ -1,6 +1,6 @@
 """The evaluation flow: one task per task x partition, then one that commits the results,
 and the success table as Prefect artifacts. Thin orchestration over `llara_data.policy`;
-with several workers, the units run in the run's worker processes (`llara_data_flows.workers`: the
+with several workers, the units run in the run's worker processes (`llara_data.workers`: the
 simulator holds the GIL).
 
 A policy that cannot answer at all is the user's to fix, not a crash: its unit returns the
@@ -21,8 +21,9 @@ from prefect.task_runners import ThreadPoolTaskRunner
 from llara_data.policy.evaluation import EvalConfig, EvalReport, finish, run_unit, unit_line
 from llara_data.policy.interface import PolicyError
 from llara_data.policy.loop import EpisodeResult
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import writer_lock
-from llara_data_flows.workers import call, worker_processes
+from llara_data.workers import call, worker_processes
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,7 @@ def commit_results(config: EvalConfig, results: list[EpisodeResult], started: da
 def evaluation(config: EvalConfig) -> EvalReport | Unanswered:
     """Evaluate a validated configuration; its rows become visible together at the end."""
     started = datetime.now(UTC)
-    with writer_lock(config.warehouse), worker_processes(config.workers):
+    with writer_lock(Warehouse.at(config.warehouse)), worker_processes(config.workers):
         futures = {evaluate_unit.submit(config, t, p): (t, p) for t, p in config.units()}
         for future in as_completed(list(futures)):
             if not isinstance(unit := future.result(), Unanswered):

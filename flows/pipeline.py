@@ -1,20 +1,21 @@
-"""The main Prefect flow: collect (or import, or what the warehouse holds) -> annotate ->
+"""The main Prefect flow: a run's plan (`llara_data.stages.plan.Plan`), then its stages in
+that order: find the episodes (collect, import, or what the warehouse holds) -> annotate ->
 generate (one task per dataset) -> mix, with the audit made beside it -> publish -> report,
-then the audit written. Thin orchestration: every task is one library call, and results
-pass between tasks as paths and counts, never as images.
+then the audit written. Thin orchestration: every task is one library call, each stage
+returns a typed result (`llara_data.stages.results`) that the next one takes, the summary is
+merged from those results at the end, and results pass between tasks as paths and counts,
+never as images.
 
 `llara-data run`, `collect`, `import`, `annotate` and `generate` are all this flow with a
-different configuration (`RunConfig.source` and `.stage`), so each stage run alone keeps the
-same per-unit incremental keys as a whole run. The `publish` step of DESIGN.md's command
-line is this flow's last task, not a command of its own: a run's tables become visible when
-it ends, never half-way.
+different configuration, so each stage run alone keeps the same per-unit incremental keys
+as a whole run. The `publish` step of DESIGN.md's command line is this flow's last task,
+not a command of its own: a run's tables become visible when it ends, never half-way.
 
 No `from __future__ import annotations` here: Prefect validates a served run's parameters
 against these hints at run time, and needs them as real types.
 """
 
 import re
-from dataclasses import replace
 from datetime import UTC, datetime
 from decimal import Decimal
 from typing import TypeVar
@@ -27,29 +28,29 @@ from prefect.runtime import flow_run
 from prefect.states import Completed, State
 from prefect.task_runners import TaskRunner, ThreadPoolTaskRunner
 
-from llara_data import storage
-from llara_data.config import RunConfig, Shard
-from llara_data.datasets.registry import MAIN_DATASETS
+from llara_data.config import RunConfig
 from llara_data.importers import ImportSummary
-from llara_data.stages.annotate import annotate_unit, discard_annotated
-from llara_data.stages.audit import AuditRecording, make_audit
-from llara_data.stages.collect import AnnotateAs, Collected, Collection, collect_shard
+from llara_data.stages.annotate import annotate_unit
+from llara_data.stages.audit import AuditRecording, AuditResult, make_audit
+from llara_data.stages.collect import AnnotateAs, ShardCollected, collect_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.stages.imports import ImportUnit, import_unit, plan_imports, write_import_rejects
 from llara_data.stages.mix import mix_unit
-from llara_data.stages.publish import COMPLETED, FAILED, REJECTED, discard_attempt, publish_run
-from llara_data.stages.summary import RunSummary
+from llara_data.stages.plan import IMPORT, SIMULATOR, WAREHOUSE, Plan
+from llara_data.stages.publish import publish_run
+from llara_data.stages.results import Annotated, Found, Generated, Mixed, units_of
+from llara_data.stages.summary import COMPLETED, RunSummary
 from llara_data.stages.units import Unit, Work
-from llara_data.version import code_version
-from llara_data.warehouse.holdings import annotated_parts, datasets_by_part, mcaps_by_part
-from llara_data.warehouse.layout import audit_path
-from llara_data.warehouse.manifest import new_attempt, writer_lock
+from llara_data.stages.waves import PartAnnotation, Shard, collect_in_waves
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.holdings import mcaps_by_part
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import writer_lock
 from llara_data.warehouse.report import Section, composition
+from llara_data.workers import call, call_apart, worker_processes
 from llara_data_flows.progress import Stage
-from llara_data_flows.workers import call, call_apart, worker_processes
 
 T = TypeVar("T")
-Annotated = tuple[dict[str, int], Work]  # a shard's annotation: rows per table, and its unit
 
 
 class RunFailed(RuntimeError):
@@ -71,68 +72,50 @@ def _unchanged(result: T, work_done: int) -> T | State:
 
 
 @task(name="collect", cache_policy=NO_CACHE, task_run_name="collect-{shard.key}")
-def collect(shard: Shard, warehouse: str, config: RunConfig, attempt: str) -> Collected | State:
-    collected = call(collect_shard, shard, warehouse, AnnotateAs(config.run_id, config.box_convention, attempt))
+def collect(shard: Shard, attempt: Attempt, config: RunConfig) -> ShardCollected | State:
+    collected = call(collect_shard, shard, attempt, AnnotateAs(config.run_id, config.box_convention))
     return _unchanged(collected, sum(a.simulated for a in collected.attempts))
 
 
 @task(name="import", cache_policy=NO_CACHE, task_run_name="import-{unit.key}")
-def import_(unit: ImportUnit, warehouse: str, run_id: str) -> ImportSummary:
+def import_(unit: ImportUnit, warehouse: Warehouse, run_id: str) -> ImportSummary:
     return call(import_unit, unit, warehouse, run_id)
 
 
 @task(name="annotate", cache_policy=NO_CACHE, task_run_name="annotate-{part}")
-def annotate(mcap_paths: list[str], warehouse: str, part: str, config: RunConfig, attempt: str) -> Annotated | State:
-    counts, work = call(annotate_unit, mcap_paths, warehouse, part, config.run_id, config.box_convention, attempt)
+def annotate(mcap_paths: list[str], attempt: Attempt, part: str, config: RunConfig) -> PartAnnotation | State:
+    counts, work = call(annotate_unit, mcap_paths, attempt, part, config.run_id, config.box_convention)
     return _unchanged((counts, work), work.done)
 
 
 @task(name="generate", cache_policy=NO_CACHE, task_run_name="generate-{dataset}")
-def generate(dataset: str, warehouse: str, keys: dict[str, str], config: RunConfig, attempt: str) -> tuple[int, Work] | State:
-    samples, work = call(
-        generate_unit, dataset, warehouse, keys, config.seed, config.run_id, config.templates_dir, attempt, config.subset
-    )
+def generate(dataset: str, attempt: Attempt, keys: dict[str, str], config: RunConfig) -> tuple[int, Work] | State:
+    options = {"seed": config.seed, "run_id": config.run_id, "templates_dir": config.templates_dir, "subset": config.subset}
+    samples, work = call(generate_unit, dataset, attempt, keys, **options)
     return _unchanged((samples, work), work.done)
 
 
 @task(name="mix", cache_policy=NO_CACHE, task_run_name="mix")
-def mix(warehouse: str, config: RunConfig, attempt: str, generated: dict[str, Unit]) -> tuple[dict[str, int], Work] | State:
-    counts, work = mix_unit(warehouse, config.seed, config.run_id, attempt, generated)
+def mix(attempt: Attempt, config: RunConfig, generated: dict[str, Unit]) -> tuple[dict[str, int], Work] | State:
+    counts, work = mix_unit(attempt, config.seed, config.run_id, generated)
     return _unchanged((counts, work), work.done)
 
 
-@task(name="publish", cache_policy=NO_CACHE, task_run_name="publish-{status}")
-def publish(
-    warehouse: str,
-    config: RunConfig,
-    attempt: str,
-    started_at: datetime,
-    status: str,
-    counts: dict[str, int],
-    units: dict[str, Unit],
-) -> str:
-    return publish_run(warehouse, config, attempt, started_at, datetime.now(UTC), status, counts, units)
+@task(name="publish", cache_policy=NO_CACHE, task_run_name="publish-{summary.status}")
+def publish(attempt: Attempt, config: RunConfig, started_at: datetime, summary: RunSummary, units: dict[str, Unit]) -> str:
+    return publish_run(attempt, config, started_at, datetime.now(UTC), summary, units)
 
 
 @task(name="report", cache_policy=NO_CACHE, task_run_name="report")
-def report(warehouse: str) -> list[Section]:
+def report(warehouse: Warehouse) -> list[Section]:
     return composition(warehouse)
 
 
 @task(name="audit", cache_policy=NO_CACHE, task_run_name="audit")
-def audit(warehouse: str, episode_ids: list[str], config: RunConfig, attempt: str, workers: int) -> AuditRecording:
-    out = audit_path(warehouse, config.run_id)
+def audit(attempt: Attempt, episode_ids: list[str], config: RunConfig, workers: int) -> AuditRecording:
+    out = attempt.warehouse.audit_path(config.run_id)
     options = {"episodes": config.audit_episodes, "seed": config.seed, "out": out, "candidates": episode_ids}
-    return call_apart(workers, make_audit, warehouse, attempt=attempt, **options)
-
-
-def command_of(config: RunConfig) -> str:
-    """The command a configuration is: what the summary header and the artifacts name."""
-    if config.source == "warehouse":
-        return config.stage
-    if config.source != "sim":
-        return f"import {config.source}"
-    return "run" if config.datasets else "collect"
+    return call_apart(workers, make_audit, attempt, **options)
 
 
 def _flow_run_name() -> str:
@@ -141,266 +124,86 @@ def _flow_run_name() -> str:
     config = flow_run.parameters.get("config")
     if isinstance(config, dict):  # a served or deployed run gets its parameters as JSON
         config = RunConfig(**config)
-    return f"{command_of(config).replace(' ', '-')}-{config.run_id}-{datetime.now(UTC):%H%M%S}"
+    return f"{Plan.of(config).command.replace(' ', '-')}-{config.run_id}-{datetime.now(UTC):%H%M%S}"
 
 
 @flow(name="llara-data", flow_run_name=_flow_run_name, log_prints=False)
 def pipeline(config: RunConfig) -> RunSummary:
-    """The whole run for one configuration; returns the summary the CLI prints.
+    """The whole run for one configuration, in its plan's order; returns the summary the CLI prints.
 
-    The run's tables become visible together when it publishes; a run that fails part-way
-    publishes only its `runs` row, with status "failed", and raises RunFailed. An import
-    with no usable input commits its rejects and a `runs` row with status "rejected".
+    The tables become visible together when the run publishes; a run that fails part-way
+    publishes only its `runs` row, with status "failed", and raises RunFailed. The worker
+    processes end before the mix: the memory they hold is not held while the rest runs.
     """
-    logger = get_run_logger()
-    if not config.code_version:  # a deployment's run (its parameters leave it out): the code that executes it
-        config = replace(config, code_version=code_version())
-    started_at = datetime.now(UTC)
-    warehouse = storage.location(config.warehouse)
-    summary = RunSummary(command=command_of(config), run_id=config.run_id, warehouse=warehouse)
-    attempt = new_attempt()
-    work = Work()
-    made: PrefectFuture[AuditRecording] | None = None
+    plan = Plan.of(config.with_code_version())  # a deployment's run records the code that executes it
+    warehouse, started_at = Warehouse.at(plan.config.warehouse), datetime.now(UTC)
+    found = annotated = generated = mixed = made = None  # each stage's result, as it comes
     with writer_lock(warehouse):
+        attempt = Attempt.new(warehouse)
         try:
-            episode_ids, generated = _produce(config, warehouse, attempt, summary, work, logger)
-            if config.audit_episodes and episode_ids:  # from the attempt's rows, on the core the mix leaves idle
-                made = audit.submit(warehouse, episode_ids, config, attempt, _workers(config))
-            if generated is not None:
-                _mix(generated, config, warehouse, attempt, summary, work, logger)
-            summary.skipped = work.skipped
-            empty_import = config.source not in ("sim", "warehouse") and not summary.usable
-            summary.status = REJECTED if empty_import else COMPLETED
-            publish(warehouse, config, attempt, started_at, summary.status, _counts(summary), work.units)
+            with worker_processes(plan.workers):
+                found = find_episodes(plan, attempt)
+                annotated = annotate_episodes(plan, attempt, found)
+                generated = generate_datasets(plan, attempt, annotated)
+            made = start_audit(plan, attempt, found)  # from the attempt's rows, on the core the mix leaves idle
+            mixed = mix_datasets(plan, attempt, generated)
+            summary = RunSummary.of(plan, warehouse, found, annotated, generated, mixed)
+            publish(attempt, plan.config, started_at, summary, units_of(annotated, generated, mixed))
         except Exception as exc:
             if made is not None:
                 made.wait()  # its process reads the attempt's files: it ends before they are removed
-            raise _failed(warehouse, config, attempt, started_at, summary) from exc
+            done = RunSummary.of(plan, warehouse, found, annotated, generated, mixed)
+            raise _failed(attempt, plan, started_at, done) from exc
     try:
-        if summary.status == COMPLETED and summary.samples:
-            _report_artifacts(warehouse, config)
-        if made is not None:
-            _audit(made.result(), config, summary, logger)
+        return finish(plan, warehouse, summary, made)
     except Exception as exc:
         raise RunFailed(recorded=False, committed=True) from exc
-    create_markdown_artifact(key="llara-data-run", markdown=summary.markdown(), description=f"llara-data {summary.command}")
-    logger.info("\n".join(summary.lines()))
-    return summary
 
 
-def _workers(config: RunConfig) -> int:
-    """The worker processes the run's stages use (one where a Dask cluster runs them)."""
-    return config.workers if config.runner == "local" else 1
+def find_episodes(plan: Plan, attempt: Attempt) -> Found:
+    """The episodes the plan works on: simulated in waves, imported, or the MCAP files the
+    warehouse holds (none, for a run that takes the warehouse's annotations as they are)."""
+    if plan.episodes == SIMULATOR:
+        return _collect(plan, attempt)
+    if plan.episodes == IMPORT:
+        return _import(plan, attempt)
+    return Found(mcaps_by_part(attempt.warehouse)) if plan.episodes == WAREHOUSE else Found()
 
 
-def _audit(made: AuditRecording, config: RunConfig, summary: RunSummary, logger) -> None:
-    """Write the run's Rerun recording of a sample of its episodes, now that its tables are committed."""
-    result = made.write()
-    summary.recording, summary.audited = result.path, result.episode_ids
-    create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
-    found = len(summary.audited)
-    text = None if found == config.audit_episodes else f"{found} episode{'s' * (found != 1)} (all there are)"
-    Stage("audit", "episodes", config.audit_episodes, logger).finish(found, text)
+class _Waves:
+    """The collect schedule's runner (`stages.waves.WaveRunner`): each shard a collect task,
+    each settled shard an annotate task."""
+
+    def __init__(self, plan: Plan, attempt: Attempt, progress: Stage) -> None:
+        self.config, self.attempt, self.stage = plan.config, attempt, progress
+
+    def collect(self, shard: Shard) -> PrefectFuture:
+        return collect.submit(shard, self.attempt, self.config)
+
+    def annotate(self, part: str, paths: list[str]) -> PrefectFuture:
+        return annotate.submit(paths, self.attempt, part, self.config)
+
+    def first_done(self, running: list[PrefectFuture]) -> PrefectFuture:
+        return next(as_completed(running))
+
+    def progress(self, solved: int) -> None:
+        self.stage.update(solved)
 
 
-def _failed(warehouse: str, config: RunConfig, attempt: str, started_at: datetime, summary: RunSummary) -> RunFailed:
-    """Record the failure in `runs` if the warehouse still takes writes; either way remove
-    what the attempt wrote, so nothing of it is left behind."""
-    summary.status = FAILED
-    try:
-        publish_run(warehouse, config, attempt, started_at, datetime.now(UTC), FAILED, _counts(summary), {})
-        return RunFailed(recorded=True)
-    except Exception:
-        discard_attempt(warehouse, attempt)
-        return RunFailed(recorded=False)
-
-
-def _counts(summary: RunSummary) -> dict[str, int]:
-    """The run's counts as `runs.counts_json` keeps them."""
-    counts = {
-        "episodes": summary.episodes,
-        "rejects": summary.rejects,
-        "inputs": summary.inputs,
-        "usable": summary.usable,
-        "simulated": summary.simulated,
-        "annotate_done": summary.annotated,
-        "generate_done": summary.generated,
-        "mix_done": summary.mixed,
-        "skipped": summary.skipped,
-        "mixture_rows": summary.mixtures,
-    }
-    return counts | {f"samples_{name}": n for name, n in summary.samples.items()}
-
-
-def _produce(
-    config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
-) -> tuple[list[str], Work | None]:
-    """collect (or import, or the warehouse's parts) -> annotate -> generate, writing the
-    attempt's files and skipping units whose inputs are unchanged. Returns the episode ids
-    the run worked on (what its audit samples from), and the generate work when the run
-    makes a training mixture of it.
-
-    The worker processes live only as long as the stages that use them: they end before the
-    mix, so the memory they hold from generating is not held while the mix, publish, report
-    and audit run."""
-    submitted: dict[str, Annotated | PrefectFuture[Annotated]] = {}
-    generated = None
-    with worker_processes(_workers(config)):
-        if config.source == "sim":
-            units, submitted = _collect(config, warehouse, attempt, summary, logger)
-        elif config.source == "warehouse":
-            units = mcaps_by_part(warehouse) if config.stage == "annotate" else {}
-        else:
-            units = _import(config, warehouse, attempt, summary, logger)
-        if config.stage == "generate":
-            keys = annotated_parts(warehouse)
-            summary.episodes = sum(len(paths) for part, paths in mcaps_by_part(warehouse).items() if part in keys)
-        else:
-            keys = _annotate(units, config, warehouse, attempt, summary, work, logger, submitted)
-        if keys and config.datasets:
-            generated = _generate(keys, config, warehouse, attempt, summary, work, logger)
-    mixes = generated is not None and any(name.split(":")[0] in MAIN_DATASETS for name in config.datasets)
-    return [storage.basename(p).removesuffix(".mcap") for p in sum(units.values(), [])], generated if mixes else None
-
-
-def _mix(generated: Work, config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger) -> None:
-    """The training mixtures of the generated datasets."""
-    mixed, mix_work = mix.submit(warehouse, config, attempt, generated.units).result()
-    summary.mixtures, summary.mixed = sum(mixed.values()), mix_work.done
-    work.add(mix_work)
-    Stage("mix", "training mixtures", len(mixed), logger).finish(len(mixed))
-
-
-def _annotate(
-    units: dict[str, list[str]],
-    config: RunConfig,
-    warehouse: str,
-    attempt: str,
-    summary: RunSummary,
-    work: Work,
-    logger,
-    submitted: dict[str, Annotated | PrefectFuture[Annotated]] | None = None,
-) -> dict[str, str]:
-    """Annotate every part that has MCAP files (those in `submitted` are made or under way
-    already); part -> its annotate key."""
-    parts = {part: paths for part, paths in units.items() if paths}
-    if not parts:
-        return {}
-    progress = Stage("annotate", "episodes", sum(map(len, parts.values())), logger)
-    submitted = submitted or {}
-    futures = {
-        part: submitted[part] if part in submitted else annotate.submit(paths, warehouse, part, config, attempt)
-        for part, paths in parts.items()
-    }
-    keys, done = {}, 0
-    for part, made in futures.items():
-        counts, part_work = made.result() if isinstance(made, PrefectFuture) else made
-        summary.episodes += counts.get("episodes", 0)
-        summary.rejects += counts.get("rejects", 0)
-        keys[part] = part_work.units[f"annotate/{part}"]["key"]
-        summary.annotated += part_work.done
-        work.add(part_work)
-        done += len(parts[part])
-        progress.update(done)
-    progress.finish(summary.episodes)
-    return keys
-
-
-def _generate(
-    keys: dict[str, str], config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, work: Work, logger
-) -> Work:
-    """One task per dataset. Over a warehouse alone (`generate`), a dataset the warehouse
-    already holds is redone over the parts it was made from, a new one over every part."""
-    held = datasets_by_part(warehouse) if config.stage == "generate" else {}
-    progress = Stage("generate", "datasets", len(config.datasets), logger)
-    futures = {}
-    for name in config.datasets:
-        parts = held.get(name)
-        wanted = {p: k for p, k in keys.items() if parts is None or p in parts}
-        futures[name] = generate.submit(name, warehouse, wanted, config, attempt)
-    generated = Work()
-    for i, (name, future) in enumerate(futures.items(), 1):
-        summary.samples[name], dataset_work = future.result()
-        generated.add(dataset_work)
-        progress.update(i)
-    summary.generated = generated.done
-    work.add(generated)
-    progress.finish(len(summary.samples))
-    return generated
-
-
-def _collect(
-    config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger
-) -> tuple[dict[str, list[str]], dict[str, Annotated | PrefectFuture[Annotated]]]:
-    """Simulate in waves until each task has its solved episodes; MCAP paths by shard key,
-    and each shard's annotation, made or under way: a shard is annotated as soon as its kept
-    seeds are settled (`Collection.settled`), while later shards are still simulated.
-
-    The collect task annotates what it simulates as it goes (`Collected.annotated`). That
-    annotation stands when it covers the shard's settled seeds; otherwise (the shard got
-    more seeds in a later wave, or nothing was simulated) it is discarded and an annotate
-    task reads the shard's files.
-
-    A wave's shards are handed out one per worker at a time, not all at once: tasks start
-    in the order they are submitted, so an annotation waits behind at most one shard per
-    worker rather than behind the whole wave."""
-    collection = Collection.start(config)
-    wanted = config.episodes_per_task * len(config.tasks)
-    progress = Stage("collect", "episodes solved", wanted, logger)
-    early: dict[str, tuple[list[str], Annotated]] = {}  # shard key -> the paths a collect task annotated
-    submitted: dict[str, tuple[list[str], Annotated | PrefectFuture[Annotated]]] = {}
-    running: dict[PrefectFuture[Collected], Shard] = {}
-    try:
-        while wave := collection.next_wave():
-            queued = list(wave)
-            while queued or running:
-                while queued and len(running) < max(config.workers, 1):
-                    shard = queued.pop(0)
-                    running[collect.submit(shard, warehouse, config, attempt)] = shard
-                future = next(as_completed(list(running)))
-                done = running.pop(future)
-                collected = future.result()
-                collection.add(collected.attempts)
-                progress.update(sum(a.success for task in config.tasks for a in collection.kept(task)))
-                if collected.annotated is not None:
-                    early[done.key] = [a.path for a in collected.attempts], collected.annotated
-                for shard, paths in collection.settled(done.task):
-                    if shard.key not in submitted:
-                        submitted[shard.key] = paths, _annotation(shard.key, paths, early, warehouse, config, attempt)
-    except BaseException:
-        # the failed run discards its files: none may still be written after
-        for made in [*running, *(made for _, made in submitted.values())]:
-            if isinstance(made, PrefectFuture):
-                made.wait()
-        raise
+def _collect(plan: Plan, attempt: Attempt) -> Found:
+    """Simulate until each task has its solved episodes, each shard annotated once settled."""
+    progress = Stage("collect", "episodes solved", plan.config.episodes_per_task * len(plan.config.tasks), get_run_logger())
+    found = collect_in_waves(plan.config, attempt, _Waves(plan, attempt, progress))
     progress.finish()
-    summary.simulated = sum(a.simulated for tried in collection.attempts.values() for a in tried.values())
-    units = {shard.key: paths for shard, paths in collection.shards()}
-    for key, (paths, _) in submitted.items():
-        if units.get(key) != paths:  # settled means final: anything else is a bug, not a retry
-            raise RuntimeError(f"shard {key} changed after it was annotated")
-    return units, {key: made for key, (_, made) in submitted.items()}
+    return found
 
 
-def _annotation(
-    part: str, paths: list[str], early: dict[str, tuple[list[str], Annotated]], warehouse: str, config: RunConfig, attempt: str
-) -> Annotated | PrefectFuture[Annotated]:
-    """A settled shard's annotation: the one its collect task made, if that covers exactly
-    the shard's kept seeds, else an annotate task over its files."""
-    made = early.pop(part, None)
-    if made is not None and made[0] == paths:
-        return made[1]
-    if made is not None:
-        discard_annotated(warehouse, part, attempt)
-    return annotate.submit(paths, warehouse, part, config, attempt)
-
-
-def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary, logger) -> dict[str, list[str]]:
+def _import(plan: Plan, attempt: Attempt) -> Found:
     """Import every unit; MCAP paths by unit key, rejects written for the attempt."""
-    units, rejects = plan_imports(config)
-    futures = {import_.submit(unit, warehouse, config.run_id): unit for unit in units}
+    units, rejects = plan_imports(plan.config)
+    futures = {import_.submit(unit, attempt.warehouse, plan.config.run_id): unit for unit in units}
     paths: dict[str, list[str]] = {}
-    progress = Stage("import", "units", len(units), logger)
+    progress = Stage("import", "units", len(units), get_run_logger())
     usable = 0
     for future in as_completed(list(futures)):
         result = future.result()
@@ -408,14 +211,105 @@ def _import(config: RunConfig, warehouse: str, attempt: str, summary: RunSummary
         rejects += result.rejects
         usable += len(result.mcap_paths) + result.present
         progress.update(len(paths))
-    summary.usable, summary.rejects = usable, len(rejects)
-    summary.inputs = usable + len(rejects)
-    progress.finish(text=f"{usable}/{summary.inputs} inputs usable")
-    write_import_rejects(warehouse, config, rejects, attempt)
-    return {unit.key: paths[unit.key] for unit in units}
+    progress.finish(text=f"{usable}/{usable + len(rejects)} inputs usable")
+    write_import_rejects(attempt, plan.config, rejects)
+    parts = {unit.key: paths[unit.key] for unit in units}
+    return Found(parts, inputs=usable + len(rejects), usable=usable, rejects=len(rejects))
 
 
-def _report_artifacts(warehouse: str, config: RunConfig) -> None:
+def annotate_episodes(plan: Plan, attempt: Attempt, found: Found) -> Annotated:
+    """Annotate every part that has MCAP files (those collect annotated are made or under
+    way already), or take the warehouse's annotations as they are."""
+    if not plan.annotates:
+        return Annotated.held(attempt.warehouse)
+    parts = {part: paths for part, paths in found.parts.items() if paths}
+    if not parts:
+        return Annotated({})
+    progress = Stage("annotate", "episodes", sum(map(len, parts.values())), get_run_logger())
+    made = {
+        part: found.annotations[part] if part in found.annotations else annotate.submit(paths, attempt, part, plan.config)
+        for part, paths in parts.items()
+    }
+    keys, episodes, rejects, work, done = {}, 0, 0, Work(), 0
+    for part, handle in made.items():
+        counts, part_work = handle.result()
+        episodes += counts.get("episodes", 0)
+        rejects += counts.get("rejects", 0)
+        keys[part] = part_work.units[f"annotate/{part}"]["key"]
+        work.add(part_work)
+        done += len(parts[part])
+        progress.update(done)
+    progress.finish(episodes)
+    return Annotated(keys, episodes, rejects, work)
+
+
+def generate_datasets(plan: Plan, attempt: Attempt, annotated: Annotated) -> Generated | None:
+    """One task per dataset, over the parts the plan says (None when there is nothing to generate)."""
+    if not (annotated.keys and plan.datasets):
+        return None
+    progress = Stage("generate", "datasets", len(plan.datasets), get_run_logger())
+    futures = {
+        name: generate.submit(name, attempt, keys, plan.config)
+        for name, keys in plan.parts_to_generate(attempt.warehouse, annotated.keys).items()
+    }
+    samples, work = {}, Work()
+    for i, (name, future) in enumerate(futures.items(), 1):
+        samples[name], dataset_work = future.result()
+        work.add(dataset_work)
+        progress.update(i)
+    progress.finish(len(samples))
+    return Generated(samples, work)
+
+
+def start_audit(plan: Plan, attempt: Attempt, found: Found) -> PrefectFuture[AuditRecording] | None:
+    """The run's audit, made from its uncommitted rows in a process of its own, if it has one."""
+    ids = found.episode_ids
+    return audit.submit(attempt, ids, plan.config, plan.workers) if plan.audit and ids else None
+
+
+def mix_datasets(plan: Plan, attempt: Attempt, generated: Generated | None) -> Mixed | None:
+    """The training mixtures of the generated datasets, when a main one is among them."""
+    if generated is None or not plan.mixes:
+        return None
+    counts, work = mix.submit(attempt, plan.config, generated.work.units).result()
+    Stage("mix", "training mixtures", len(counts), get_run_logger()).finish(len(counts))
+    return Mixed(counts, work)
+
+
+def finish(plan: Plan, warehouse: Warehouse, summary: RunSummary, made: PrefectFuture[AuditRecording] | None) -> RunSummary:
+    """After the commit: the report's artifacts, the audit written, the run's summary artifact."""
+    logger = get_run_logger()
+    if summary.status == COMPLETED and summary.samples:
+        _report_artifacts(warehouse, plan.config)
+    if made is not None:
+        summary = summary.audited_by(_audit(made.result(), plan.config, logger))
+    create_markdown_artifact(key="llara-data-run", markdown=summary.markdown(), description=f"llara-data {summary.command}")
+    logger.info("\n".join(summary.lines()))
+    return summary
+
+
+def _audit(made: AuditRecording, config: RunConfig, logger) -> AuditResult:
+    """Write the run's Rerun recording of a sample of its episodes, now that its tables are committed."""
+    result = made.write()
+    create_markdown_artifact(key="llara-data-audit", markdown=result.markdown(), description="Rerun audit")
+    found = len(result.episode_ids)
+    text = None if found == config.audit_episodes else f"{found} episode{'s' * (found != 1)} (all there are)"
+    Stage("audit", "episodes", config.audit_episodes, logger).finish(found, text)
+    return result
+
+
+def _failed(attempt: Attempt, plan: Plan, started_at: datetime, summary: RunSummary) -> RunFailed:
+    """Record the failure in `runs` if the warehouse still takes writes; either way remove
+    what the attempt wrote, so nothing of it is left behind."""
+    try:
+        publish_run(attempt, plan.config, started_at, datetime.now(UTC), summary.failed(), {})
+        return RunFailed(recorded=True)
+    except Exception:
+        attempt.discard()
+        return RunFailed(recorded=False)
+
+
+def _report_artifacts(warehouse: Warehouse, config: RunConfig) -> None:
     """The composition report as table artifacts, numbers kept as numbers."""
     for section in report(warehouse):
         key = "composition-" + re.sub(r"[^a-z0-9]+", "-", section.title).strip("-")
@@ -437,7 +331,7 @@ def _cell(value: object) -> object:
 
 def task_runner(config: RunConfig) -> TaskRunner:
     """Locally, `workers` threads, whose tasks hand their work to as many processes
-    (`llara_data_flows.workers`); or a Dask cluster (the one at `dask_address`, else a local one of
+    (`llara_data.workers`); or a Dask cluster (the one at `dask_address`, else a local one of
     `workers` single-threaded processes)."""
     if config.runner == "dask":
         from prefect_dask import DaskTaskRunner

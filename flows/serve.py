@@ -9,7 +9,6 @@ its runs are executed.
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 from prefect.client.schemas.schedules import CronSchedule
@@ -39,8 +38,8 @@ def deployment_parameters(config: RunConfig) -> dict[str, Any]:
     defaults, by name, which Prefect's schema of `RunConfig` validates (a default, such as
     the number of workers, is taken where the run executes). The code version is left out:
     a run records the code that executes it, not the code that registered the deployment."""
-    defaults = asdict(RunConfig())
-    return {"config": {k: v for k, v in asdict(config).items() if k != "code_version" and v != defaults[k]}}
+    defaults = RunConfig().model_dump(mode="json")
+    return {"config": {k: v for k, v in config.model_dump(mode="json").items() if k != "code_version" and v != defaults[k]}}
 
 
 def serve_pipeline(config: RunConfig, schedule: Schedule, name: str = DEPLOYMENT) -> None:

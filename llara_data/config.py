@@ -9,16 +9,16 @@ from __future__ import annotations
 import json
 import os
 import tomllib
-import types
-from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import get_args, get_origin, get_type_hints
+from typing import Annotated, Any, Literal, Union, get_args, get_origin
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, StrictStr, ValidationError
 
 from llara_data.datasets import registry
 from llara_data.datasets.subsets import SUBSETS
 from llara_data.episode import PARTITIONS
 from llara_data.ids import stable_id
+from llara_data.version import code_version
 
 # The default number of workers: the cores this process may run on (a container or
 # `taskset` may allow fewer than the machine has).
@@ -27,10 +27,10 @@ DEFAULT_WAREHOUSE = "warehouse/data"  # a local path or an fsspec URL (`llara_da
 MAX_WORKERS = 4 * CORES  # more worker processes only contend for the cores (and memory)
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = registry.import_defaults("sim")  # the eleven of the paper
-SHARD_SIZE = 64  # episodes per unit of work and per Parquet part file: fewer, larger files write faster
 RUNNERS = ("local", "dask")
 SOURCES = ("sim", "vima", "coco", "mcap", "warehouse")  # warehouse: redo stages over what it holds
 WAREHOUSE_STAGES = ("annotate", "generate")  # stages that can be redone over a warehouse alone
+BOX_CONVENTIONS = ("llara", "exact")
 IMPORT_SHARD_SIZE = 64  # imported episodes per unit of work
 # Settings that change where or how fast a run goes, or what it audits, never its rows; and
 # the code version, which the units' own keys follow (so a code change redoes only the
@@ -45,38 +45,132 @@ class ConfigError(ValueError):
     """A configuration a run cannot start from; the message tells the user what to fix."""
 
 
-@dataclass(frozen=True)
-class RunConfig:
-    """Everything `llara-data run` needs."""
+def _path_text(value: object) -> object:
+    """A library caller's Path is the path it names."""
+    return os.fspath(value) if isinstance(value, os.PathLike) else value
 
-    source: str = "sim"  # "sim" simulates; "vima", "coco" and "mcap" import `inputs`; "warehouse" uses what it holds
-    stage: str = "all"  # with source "warehouse": "annotate" or "generate", the one stage to redo
-    inputs: tuple[str, ...] = ()  # import paths: VIMA folders or zips, or a COCO annotations file
-    images: str | None = None  # the images folder of a COCO import
-    tasks: tuple[str, ...] = DEFAULT_TASKS
-    episodes_per_task: int = 4
-    seed: int = 0
-    partition: str = "L1"
-    datasets: tuple[str, ...] = DEFAULT_DATASETS
-    subset: str | None = None  # generate from a VIMA-0.8k/8k/80k-style subset of the episodes: "0.8k", "8k" or "80k"
-    audit_episodes: int = 3
-    box_convention: str = "llara"
-    templates_dir: str | None = None
-    warehouse: str = DEFAULT_WAREHOUSE
-    workers: int = CORES
-    runner: str = "local"  # "local" (worker processes, one per worker; threads alone for 1) or "dask"
-    dask_address: str | None = None  # a running Dask scheduler, e.g. tcp://10.0.0.5:8786
-    code_version: str = field(default="", compare=False)
+
+def _names(value: object) -> object:
+    """A list setting: a list or tuple (without repeats), or one string, comma-separated as
+    on the command line (TOML `tasks = "rotate"`)."""
+    if isinstance(value, str):
+        return tuple(v.strip() for v in value.split(",") if v.strip())
+    if isinstance(value, list | tuple):
+        return tuple(dict.fromkeys(_path_text(v) for v in value))
+    return value
+
+
+def _paths(value: object) -> object:
+    """Import paths: as `_names`, but one string is one path."""
+    return (_path_text(value),) if isinstance(value, str | os.PathLike) else _names(value)
+
+
+Text = Annotated[StrictStr, BeforeValidator(_path_text)]
+Names = Annotated[tuple[StrictStr, ...], BeforeValidator(_names)]
+Count = Annotated[StrictInt, Field(ge=0)]
+Positive = Annotated[StrictInt, Field(ge=1)]
+
+
+class RunConfig(BaseModel):
+    """Everything `llara-data run` needs: one schema for the command line, TOML and JSON
+    files and a deployment's parameters (which Prefect's server checks against it)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    source: Literal[SOURCES] = "sim"  # "sim" simulates; "vima", "coco" and "mcap" import `inputs`; "warehouse" uses what it holds
+    stage: Literal[("all", *WAREHOUSE_STAGES)] = "all"  # with source "warehouse": "annotate" or "generate", the one stage to redo
+    inputs: Annotated[tuple[StrictStr, ...], BeforeValidator(_paths)] = ()  # import paths: VIMA folders or zips, or a COCO file
+    images: Text | None = None  # the images folder of a COCO import
+    tasks: Names = DEFAULT_TASKS
+    episodes_per_task: Positive = 4
+    seed: Count = 0
+    partition: Literal[PARTITIONS] = "L1"
+    datasets: Names = DEFAULT_DATASETS
+    subset: Literal[tuple(SUBSETS)] | None = None  # generate from a VIMA-0.8k/8k/80k-style subset of the episodes
+    audit_episodes: Count = 3
+    box_convention: Literal[BOX_CONVENTIONS] = "llara"
+    templates_dir: Text | None = None
+    warehouse: Text = DEFAULT_WAREHOUSE
+    workers: Positive = CORES
+    runner: Literal[RUNNERS] = "local"  # "local" (worker processes, one per worker; threads alone for 1) or "dask"
+    dask_address: Text | None = None  # a running Dask scheduler, e.g. tcp://10.0.0.5:8786
+    code_version: str = ""
+
+    @classmethod
+    def from_settings(cls, settings: dict[str, Any]) -> RunConfig:
+        """The configuration of these settings (a file's, the flags'), or ConfigError naming
+        the first setting that does not fit, in one line."""
+        try:
+            return cls(**settings)
+        except ValidationError as exc:
+            raise ConfigError(_problem(exc.errors()[0], settings)) from None
 
     @property
     def run_id(self) -> str:
         """Content id of the fields that decide the rows (not where, how fast, or what is audited)."""
-        decisive = {k: v for k, v in asdict(self).items() if k not in HOW_NOT_WHAT and not (k in COUNT_WHEN_SET and v is None)}
+        dumped = self.model_dump()
+        decisive = {k: v for k, v in dumped.items() if k not in HOW_NOT_WHAT and not (k in COUNT_WHEN_SET and v is None)}
         return stable_id("run", json.dumps(decisive, sort_keys=True, default=list))
 
     def to_json(self) -> str:
         """The configuration as recorded in `runs.config_json`."""
-        return json.dumps(asdict(self), sort_keys=True, default=list)
+        return json.dumps(self.model_dump(), sort_keys=True, default=list)
+
+    def with_(self, **changes: Any) -> RunConfig:
+        """A copy with `changes`, checked like any configuration."""
+        return RunConfig(**{**self.model_dump(), **changes})
+
+    def with_code_version(self) -> RunConfig:
+        """The configuration as a run records it: with the version of the code that runs it
+        (a deployment's parameters leave it out)."""
+        return self if self.code_version else self.with_(code_version=code_version())
+
+
+_FLAGS = {"templates_dir": "templates", "audit_episodes": "audit", "dask_address": "address"}  # as the flags say it
+_LABELS = {"box_convention": "box convention"}
+
+
+def _flag(name: str) -> str:
+    return _FLAGS.get(name, name.replace("_", "-"))
+
+
+def _problem(error: dict[str, Any], settings: dict[str, Any]) -> str:
+    """One line for the first thing pydantic found wrong, naming the setting as its flag does."""
+    name = str(error["loc"][0]) if error["loc"] else "configuration"
+    if error["type"] == "extra_forbidden":
+        return f"unknown setting {name}; known: {', '.join(RunConfig.model_fields)}"
+    value = settings.get(name, error.get("input"))
+    shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
+    if error["type"] == "literal_error":
+        choices = ", ".join(map(str, _choices(RunConfig.model_fields[name].annotation)))
+        return f"unknown {_LABELS.get(name, name)} {value!r}; use one of {choices}"
+    if error["type"] == "greater_than_equal":
+        least = error["ctx"]["ge"]
+        return f"{_flag(name)} must be a {'positive' if least == 1 else 'non-negative'} integer, got {shown}"
+    return f"{_flag(name)} must be {_kind(RunConfig.model_fields[name].annotation)}, got {shown}"
+
+
+def _unwrapped(hint: object) -> object:
+    return get_args(hint)[0] if get_origin(hint) is Annotated else hint
+
+
+def _choices(hint: object) -> tuple[object, ...]:
+    """The values a Literal setting takes (`None` aside)."""
+    hint = _unwrapped(hint)
+    if get_origin(hint) is Union:
+        return tuple(c for option in get_args(hint) for c in _choices(option))
+    return get_args(hint) if get_origin(hint) is Literal else ()
+
+
+def _kind(hint: object) -> str:
+    """A field's type as an error message says it."""
+    hint = _unwrapped(hint)
+    if get_origin(hint) is Union:
+        options = [_kind(option) for option in get_args(hint) if option is not type(None)]
+        return " or ".join(options) + " (or unset)"
+    if get_origin(hint) is tuple:
+        return "a list of strings"
+    return {int: "an integer", str: "a string"}.get(hint, "a string")  # type: ignore[call-overload]
 
 
 def load_file(path: Path) -> dict[str, object]:
@@ -89,54 +183,11 @@ def load_file(path: Path) -> dict[str, object]:
         data = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ConfigError(f"config file {path} is not valid {path.suffix.lstrip('.') or 'TOML'}: {exc}") from None
-    known = {f.name for f in fields(RunConfig)}
+    known = set(RunConfig.model_fields)
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"config file {path}: unknown setting(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     return data
-
-
-def _is_a(value: object, hint: object) -> bool:
-    """Whether a setting's value has its field's declared type (the few kinds RunConfig uses)."""
-    if hint is int:
-        return isinstance(value, int) and not isinstance(value, bool)  # TOML `seed = true` is no seed
-    if hint is type(None):
-        return value is None
-    if get_origin(hint) is tuple:
-        return isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)
-    if isinstance(hint, types.UnionType):
-        return any(_is_a(value, option) for option in get_args(hint))
-    return isinstance(value, hint)  # type: ignore[arg-type]
-
-
-def _kind(hint: object) -> str:
-    """A field's type as an error message says it."""
-    if isinstance(hint, types.UnionType):
-        return " or ".join(_kind(option) for option in get_args(hint) if option is not type(None)) + " (or unset)"
-    return {int: "an integer", str: "a string"}.get(hint, "a list of strings")  # type: ignore[call-overload]
-
-
-_FLAGS = {"templates_dir": "templates", "audit_episodes": "audit", "dask_address": "address"}  # as the flags say it
-
-
-def _typed(config: RunConfig) -> RunConfig:
-    """The config with every field of its declared type, its lists without repeats; a list
-    given as one string (TOML `tasks = "rotate"`) is comma-separated, as on the command line."""
-    hints = get_type_hints(RunConfig)
-    values: dict[str, object] = {}
-    for f in fields(RunConfig):
-        value = getattr(config, f.name)
-        if isinstance(value, os.PathLike):  # a library caller's Path is the path it names
-            value = os.fspath(value)
-        elif isinstance(value, (list, tuple)):
-            value = [os.fspath(v) if isinstance(v, os.PathLike) else v for v in value]
-        if isinstance(value, str) and get_origin(hints[f.name]) is tuple:
-            value = (value,) if f.name == "inputs" else tuple(v.strip() for v in value.split(",") if v.strip())
-        if not _is_a(value, hints[f.name]):
-            shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:57] + "..."
-            raise ConfigError(f"{_FLAGS.get(f.name, f.name.replace('_', '-'))} must be {_kind(hints[f.name])}, got {shown}")
-        values[f.name] = tuple(dict.fromkeys(value)) if isinstance(value, (list, tuple)) else value
-    return RunConfig(**values)  # type: ignore[arg-type]
 
 
 def workers_notice(requested: object, config: RunConfig) -> str | None:
@@ -148,8 +199,6 @@ def workers_notice(requested: object, config: RunConfig) -> str | None:
 
 def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
     """Import paths, made absolute, after checking they exist."""
-    if config.source not in SOURCES:
-        raise ConfigError(f"unknown source {config.source!r}; use one of {', '.join(SOURCES)}")
     inputs = tuple(dict.fromkeys(str(Path(p).resolve()) for p in config.inputs))  # the same input once
     if config.source in ("sim", "warehouse"):
         if inputs:
@@ -169,10 +218,11 @@ def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
 
 
 def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_datasets: list[str]) -> RunConfig:
-    """Check every field; returns the config with its sequences as tuples. `known_tasks`
-    maps each task to the partitions it exists in; `all` means every task of the partition.
-    Workers are capped at MAX_WORKERS (`workers_notice` says so)."""
-    config = _typed(config)
+    """Check what the schema cannot: that tasks, datasets, inputs and the templates folder
+    exist, and the settings that go together; returns the config with `all` tasks expanded,
+    inputs and images made absolute. `known_tasks` maps each task to the partitions it
+    exists in; `all` means every task of the partition. Workers are capped at MAX_WORKERS
+    (`workers_notice` says so)."""
     inputs = _validate_inputs(config)
     tasks = tuple(config.tasks) if config.source == "sim" else ()
     if tasks == ("all",):
@@ -182,62 +232,16 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
     for task in tasks:
         if task not in known_tasks:
             raise ConfigError(f"unknown task {task!r}; known tasks: {', '.join(sorted(known_tasks))}")
-        if config.partition in PARTITIONS and config.partition not in known_tasks[task]:
+        if config.partition not in known_tasks[task]:
             raise ConfigError(f"task {task} exists in {', '.join(known_tasks[task])}, not in {config.partition}")
-    datasets = tuple(config.datasets)
-    for name in datasets:
+    for name in config.datasets:
         if name not in known_datasets:
             raise ConfigError(f"unknown dataset {name!r}; known datasets: {', '.join(known_datasets)}")
-    for name in ("episodes_per_task", "workers"):
-        value = getattr(config, name)
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ConfigError(f"{name.replace('_', '-')} must be a positive integer, got {value!r}")
-    if not isinstance(config.audit_episodes, int) or config.audit_episodes < 0:
-        raise ConfigError(f"audit must be a non-negative integer, got {config.audit_episodes!r}")
-    if not isinstance(config.seed, int) or config.seed < 0:
-        raise ConfigError(f"seed must be a non-negative integer, got {config.seed!r}")
-    if (config.source == "warehouse") != (config.stage in WAREHOUSE_STAGES) or config.stage not in ("all", *WAREHOUSE_STAGES):
+    if (config.source == "warehouse") != (config.stage in WAREHOUSE_STAGES):
         raise ConfigError(f"stage {config.stage!r} does not go with source {config.source!r}")
     if config.templates_dir is not None and not Path(config.templates_dir).is_dir():
         raise ConfigError(f"templates folder {config.templates_dir} does not exist or is not a folder")
-    if config.runner not in RUNNERS:
-        raise ConfigError(f"unknown runner {config.runner!r}; use one of {', '.join(RUNNERS)}")
     if config.dask_address and config.runner != "dask":
         raise ConfigError("--address is for --runner dask")
-    if config.box_convention not in ("llara", "exact"):
-        raise ConfigError(f"unknown box convention {config.box_convention!r}; use llara or exact")
-    if config.partition not in PARTITIONS:
-        raise ConfigError(f"unknown partition {config.partition!r}; use one of {', '.join(PARTITIONS)}")
-    if config.subset is not None and config.subset not in SUBSETS:
-        raise ConfigError(f"unknown subset {config.subset!r}; use one of {', '.join(SUBSETS)}")
     images = str(Path(config.images).resolve()) if config.images else None
-    workers = min(config.workers, MAX_WORKERS)
-    checked = {"tasks": tasks, "datasets": datasets, "inputs": inputs, "images": images, "workers": workers}
-    return RunConfig(**{**asdict(config), **checked})
-
-
-@dataclass(frozen=True)
-class Shard:
-    """A unit of work: seeds of one task, named by position, not by content.
-
-    Seeds are grouped by `seed // SHARD_SIZE`, so a later run that asks for more episodes
-    rewrites the same part files with a superset instead of adding overlapping ones.
-    """
-
-    task: str
-    partition: str
-    index: int
-    seeds: tuple[int, ...]
-
-    @property
-    def key(self) -> str:
-        """The part-file name every table of this shard is written under."""
-        return f"{self.task}-{self.partition}-{self.index:06d}"
-
-
-def shards_of(task: str, partition: str, seeds: Iterable[int]) -> list[Shard]:
-    """The seeds of one task grouped into their shards, in seed order."""
-    by_index: dict[int, list[int]] = {}
-    for seed in sorted(seeds):
-        by_index.setdefault(seed // SHARD_SIZE, []).append(seed)
-    return [Shard(task, partition, i, tuple(v)) for i, v in sorted(by_index.items())]
+    return config.with_(tasks=tasks, inputs=inputs, images=images, workers=min(config.workers, MAX_WORKERS))

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from llara_data.cli.common import PREFECT_DEFAULTS
 from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH, Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.text.coordinates import table_to_front_pixel
+from llara_data_cli.common import PREFECT_DEFAULTS
 
 # Before any test module imports Prefect: a private PREFECT_HOME and the quiet offline defaults.
 os.environ["PREFECT_HOME"] = tempfile.mkdtemp(prefix="llara-prefect-home-")

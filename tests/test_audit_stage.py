@@ -18,13 +18,13 @@ from rerun.chunk import RrdReader
 from llara_data.audit import episode_root
 from llara_data.audit import viewer as viewer_module
 from llara_data.audit.viewer import start_web_viewer, stop, web_viewer_url
-from llara_data.cli.audit import add_audit_arguments, cmd_audit
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
 from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.audit import audit_warehouse, sample_episodes
-from llara_data.warehouse.layout import mcap_path
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table, write_rows
+from llara_data_cli.audit import add_audit_arguments, cmd_audit
 from tests.conftest import make_episode
 
 RERUN = Path(sys.executable).with_name("rerun")
@@ -42,10 +42,10 @@ def _build(warehouse: Path, mcap_dir: Path | None = None) -> list[str]:
             for seed in SEEDS:
                 eid = episode_id("sim", task, partition, seed)
                 episode = replace(make_episode(seed), task=task, partition=partition)
-                path = (mcap_dir / f"{eid}.mcap") if mcap_dir else mcap_path(warehouse, task, eid)
+                path = (mcap_dir / f"{eid}.mcap") if mcap_dir else Warehouse.at(warehouse).mcap_path(task, eid)
                 paths.append(write_episode(episode, path))
                 ids.append(eid)
-    annotate_shard(paths, warehouse, "p0", "run")
+    annotate_shard(paths, Warehouse.at(warehouse), "p0", "run")
     conversations = []
     for eid in ids:
         for step in range(2):
@@ -58,7 +58,7 @@ def _build(warehouse: Path, mcap_dir: Path | None = None) -> list[str]:
                 images=[f"{eid}/front/{step}.png"], human="<image>\nWhere is the <p>wooden bowl</p>?",
                 gpt="<b>(0.5, 0.5), {0.1, 0.1}</b>",
             ))  # fmt: skip
-    write_rows(warehouse, "conversations", conversations, "p0")
+    write_rows(Warehouse.at(warehouse), "conversations", conversations, "p0")
     return ids
 
 
@@ -80,7 +80,7 @@ def _entities(path: Path) -> set[str]:
 
 def test_sampling_is_deterministic_and_independent_of_row_order(warehouse) -> None:
     wh, _ = warehouse
-    rows = read_table(wh, "episodes").to_pylist()
+    rows = read_table(Warehouse.at(wh), "episodes").to_pylist()
     first = [e["episode_id"] for e in sample_episodes(rows, 5, seed=3)]
     again = [e["episode_id"] for e in sample_episodes(list(reversed(rows)), 5, seed=3)]
     assert first == again and len(set(first)) == 5
@@ -90,7 +90,7 @@ def test_sampling_is_deterministic_and_independent_of_row_order(warehouse) -> No
 
 def test_sampling_spreads_over_tasks_then_partitions(warehouse) -> None:
     wh, _ = warehouse
-    rows = read_table(wh, "episodes").to_pylist()
+    rows = read_table(Warehouse.at(wh), "episodes").to_pylist()
     for seed in range(5):
         two = sample_episodes(rows, 2, seed)
         assert {e["task"] for e in two} == set(TASKS)
@@ -102,7 +102,7 @@ def test_sampling_spreads_over_tasks_then_partitions(warehouse) -> None:
 
 def test_audit_by_count_writes_a_verified_recording_under_the_warehouse(warehouse) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episodes=3, seed=1)
+    result = audit_warehouse(Warehouse.at(wh), episodes=3, seed=1)
     assert Path(result.path).parent == wh / "audit" and result.path.endswith(".rrd")
     assert len(result.episode_ids) == 3 and set(result.episode_ids) <= set(ids)
     assert result.samples == {"inbc": 6, "loc": 6}
@@ -118,26 +118,26 @@ def test_audit_by_count_writes_a_verified_recording_under_the_warehouse(warehous
         "prompt/dragged_obj/front/boxes",
     ):  # fmt: skip
         assert f"{root}/{part}" in entities, part
-    again = audit_warehouse(wh, episodes=3, seed=1)
+    again = audit_warehouse(Warehouse.at(wh), episodes=3, seed=1)
     assert again.path == result.path and again.episode_ids == result.episode_ids
 
 
 def test_audit_by_id_and_prefix(warehouse) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episode_ids=[ids[4]])
+    result = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[4]])
     assert result.episode_ids == [ids[4]]
     assert result.path == str(wh / "audit" / f"episode-{ids[4]}.rrd")
     assert _roots(result.path) == {ids[4]}
-    prefixed = audit_warehouse(wh, episode_ids=[ids[5][:6], ids[5]], out=wh / "p.rrd")
+    prefixed = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[5][:6], ids[5]], out=wh / "p.rrd")
     assert prefixed.episode_ids == [ids[5]]
-    both = audit_warehouse(wh, episode_ids=[ids[7]], episodes=2, out=wh / "both.rrd")
+    both = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[7]], episodes=2, out=wh / "both.rrd")
     assert both.episode_ids[0] == ids[7] and len(set(both.episode_ids)) == 3
 
 
 def test_unknown_id_is_a_clear_error(warehouse, tmp_path: Path) -> None:
     wh, _ = warehouse
     with pytest.raises(ValueError) as caught:
-        audit_warehouse(wh, episode_ids=["nope"], out=tmp_path / "x.rrd")
+        audit_warehouse(Warehouse.at(wh), episode_ids=["nope"], out=tmp_path / "x.rrd")
     message = str(caught.value)
     assert "unknown episode id 'nope'" in message and "12 episodes" in message
     assert 'llara-data sql "SELECT episode_id' in message and str(wh) in message
@@ -147,37 +147,37 @@ def test_unknown_id_is_a_clear_error(warehouse, tmp_path: Path) -> None:
 
 def test_dataset_filter(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episode_ids=[ids[0]], datasets=["loc"], out=tmp_path / "loc.rrd")
+    result = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[0]], datasets=["loc"], out=tmp_path / "loc.rrd")
     assert result.samples == {"loc": 2} and result.datasets == ["loc"]
     root = "/" + episode_root(ids[0])
     entities = _entities(result.path)
     assert f"{root}/conversations/loc" in entities and f"{root}/conversations/inbc" not in entities
     with pytest.raises(ValueError, match=r"no conversations of dataset spa in warehouse .*; it has: inbc, loc"):
-        audit_warehouse(wh, episode_ids=[ids[0]], datasets=["spa"], out=tmp_path / "spa.rrd")
+        audit_warehouse(Warehouse.at(wh), episode_ids=[ids[0]], datasets=["spa"], out=tmp_path / "spa.rrd")
 
 
 def test_bad_requests_and_empty_warehouse(warehouse, tmp_path: Path) -> None:
     wh, _ = warehouse
     with pytest.raises(ValueError, match="0 or more"):
-        audit_warehouse(wh, episodes=-1)
+        audit_warehouse(Warehouse.at(wh), episodes=-1)
     with pytest.raises(ValueError, match="nothing to audit"):
-        audit_warehouse(wh, episodes=0)
+        audit_warehouse(Warehouse.at(wh), episodes=0)
     with pytest.raises(ValueError, match="no episodes in warehouse .*llara-data run"):
-        audit_warehouse(tmp_path / "empty", episodes=2)
+        audit_warehouse(Warehouse.at(tmp_path / "empty"), episodes=2)
 
 
 def test_flow_call_audits_only_the_runs_episodes(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episodes=5, seed=0, out=tmp_path / "run.rrd", candidates=ids[:3])
+    result = audit_warehouse(Warehouse.at(wh), episodes=5, seed=0, out=tmp_path / "run.rrd", candidates=ids[:3])
     assert result.path == str(tmp_path / "run.rrd") and sorted(result.episode_ids) == sorted(ids[:3])
 
 
 def test_mcap_is_found_by_the_layout_when_the_warehouse_moved(tmp_path: Path) -> None:
     ids = _build(tmp_path / "wh")
-    recorded = Path(read_table(tmp_path / "wh", "episodes").column("mcap_path")[0].as_py())
+    recorded = Path(read_table(Warehouse.at(tmp_path / "wh"), "episodes").column("mcap_path")[0].as_py())
     assert not recorded.is_absolute() and (tmp_path / "wh" / recorded).is_file()  # relative to the root
     (tmp_path / "wh").rename(tmp_path / "moved")
-    result = audit_warehouse(tmp_path / "moved", episode_ids=[ids[0]])
+    result = audit_warehouse(Warehouse.at(tmp_path / "moved"), episode_ids=[ids[0]])
     assert result.episode_ids == [ids[0]]
 
 
@@ -186,7 +186,7 @@ def test_missing_mcap_is_a_clear_error(tmp_path: Path) -> None:
     ids = _build(wh, mcap_dir=tmp_path / "mcaps")
     (tmp_path / "mcaps" / f"{ids[0]}.mcap").unlink()
     with pytest.raises(ValueError, match=f"episode {ids[0]}: its MCAP file is missing"):
-        audit_warehouse(wh, episode_ids=[ids[0]])
+        audit_warehouse(Warehouse.at(wh), episode_ids=[ids[0]])
 
 
 # --- the command line -------------------------------------------------------------------
@@ -259,7 +259,7 @@ def _free_port() -> int:
 
 def test_web_viewer_serves_the_recording(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episode_ids=[ids[0]], out=tmp_path / "web.rrd")
+    result = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[0]], out=tmp_path / "web.rrd")
     web, grpc = _free_port(), _free_port()
     process, url = start_web_viewer(result.path, web_port=web, grpc_port=grpc, ready_timeout_s=60)
     try:
@@ -273,7 +273,7 @@ def test_web_viewer_serves_the_recording(warehouse, tmp_path: Path) -> None:
 
 def test_web_viewer_on_a_taken_port_is_a_clear_error(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
-    result = audit_warehouse(wh, episode_ids=[ids[0]], out=tmp_path / "web.rrd")
+    result = audit_warehouse(Warehouse.at(wh), episode_ids=[ids[0]], out=tmp_path / "web.rrd")
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
@@ -291,7 +291,7 @@ def test_rerun_executable_is_the_sdks_binary() -> None:
 
 def test_the_llara_data_audit_subcommand(warehouse, tmp_path: Path, capsys) -> None:
     """`llara-data audit`, through the command's own entry point, behaves as above."""
-    from llara_data.cli import main
+    from llara_data_cli import main
 
     wh, ids = warehouse
     out = tmp_path / "main.rrd"

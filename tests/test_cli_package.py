@@ -1,5 +1,5 @@
 """The `llara-data` command line as one package: every subcommand reachable from `main` and
-`python -m llara_data.cli`, in `--help`'s order, with one set of shared helpers; and the
+`python -m llara_data_cli`, in `--help`'s order, with one set of shared helpers; and the
 `--subset` flag reaching the run's configuration (no Prefect, no run)."""
 
 from __future__ import annotations
@@ -12,13 +12,13 @@ from pathlib import Path
 
 import pytest
 
-from llara_data.cli import COMMANDS, build_parser
-from llara_data.cli.common import USAGE_ERROR
-from llara_data.cli.pipeline import run_config
 from llara_data.datasets.subsets import SUBSETS
+from llara_data_cli import COMMANDS, build_parser
+from llara_data_cli.common import USAGE_ERROR
+from llara_data_cli.pipeline import run_config
 
 EXPECTED = ("run", "collect", "import", "annotate", "generate", "serve", "deploy")
-EXPECTED += ("report", "export", "audit", "eval", "check", "sql")
+EXPECTED += ("report", "export", "audit", "eval", "check", "sql", "migrate")
 
 
 def _subcommands(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -32,7 +32,7 @@ def test_every_command_is_wired_once_in_the_order_help_lists_them() -> None:
 
 
 def test_python_dash_m_runs_the_same_command_line() -> None:
-    bad = subprocess.run([sys.executable, "-m", "llara_data.cli", "run", "--nope"], capture_output=True, text=True, timeout=120)
+    bad = subprocess.run([sys.executable, "-m", "llara_data_cli", "run", "--nope"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == USAGE_ERROR and bad.stdout == ""
     assert bad.stderr == "llara-data: error: unrecognized arguments: --nope (see llara-data --help)\n"
 
@@ -42,10 +42,10 @@ def test_the_console_script_runs_main_and_exits_with_its_code_and_the_collector_
     (the interpreter's last collections at exit skip them)."""
     import tomllib
 
-    import llara_data.cli as cli
+    import llara_data_cli as cli
 
     scripts = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
-    assert scripts["llara-data"] == "llara_data.cli:console"
+    assert scripts["llara-data"] == "llara_data_cli:console"
     monkeypatch.setattr(cli, "main", lambda: 3)
     gc.unfreeze()
     try:

@@ -23,6 +23,7 @@ from llara_data.text.parse import SPATIAL_RE, parse_steps
 from llara_data.text.rt2 import decode, decode_table
 from llara_data.text.rt2 import parse_steps as token_steps
 from llara_data.text.templates import Templates
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table, write_rows
 from tests.conftest import BLOCK, OTHER, make_episode
 
@@ -34,13 +35,13 @@ def _write_part(warehouse: Path, part: str, seeds: list[int]) -> None:
         for name, table_rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
             tables.setdefault(name, []).extend(table_rows)
     for name, table_rows in tables.items():
-        write_rows(warehouse, name, table_rows, part)
+        write_rows(Warehouse.at(warehouse), name, table_rows, part)
 
 
 @pytest.fixture
 def tables(tmp_path: Path) -> list[EpisodeTables]:
     _write_part(tmp_path, "p0", [1])
-    return load_episodes(tmp_path, "p0")
+    return load_episodes(Warehouse.at(tmp_path), "p0")
 
 
 def _generate(name: str, tables: list[EpisodeTables], seed: int = 0) -> list[dict]:
@@ -185,15 +186,15 @@ def warehouse(tmp_path: Path) -> Path:
     _write_part(tmp_path, "visual_manipulation-L1-000001", [2])
     parts = ["visual_manipulation-L1-000000", "visual_manipulation-L1-000001"]
     for name in [*DATASETS, "inbc:single-step", "rt2:d"]:
-        generate_unit(name, tmp_path, dict.fromkeys(parts, ""), 0, "run", None)
+        generate_unit(name, Warehouse.at(tmp_path), dict.fromkeys(parts, ""), 0, "run", None)
     return tmp_path
 
 
 def test_generated_warehouse_holds_every_dataset_and_checks_clean(warehouse: Path) -> None:
-    conversations = read_table(warehouse, "conversations")
+    conversations = read_table(Warehouse.at(warehouse), "conversations")
     assert set(conversations["dataset"].to_pylist()) == set(DATASETS)
     assert (warehouse / "conversations" / "dataset=inbc" / "part-visual_manipulation-L1-000000~single-step.parquet").exists()
-    assert check_warehouse(warehouse) == []
+    assert check_warehouse(Warehouse.at(warehouse)) == []
 
 
 def test_check_finds_a_corrupted_answer(warehouse: Path) -> None:
@@ -207,7 +208,7 @@ def test_check_finds_a_corrupted_answer(warehouse: Path) -> None:
     rows = table.to_pylist()
     rows[0]["gpt"] = rows[0]["gpt"].replace("rotate <r>[-90]</r>", "rotate <r>[90]</r>")
     pq.write_table(table.from_pylist(rows, schema=table.schema), path)
-    found = check_warehouse(warehouse)
+    found = check_warehouse(Warehouse.at(warehouse))
     assert {(m.dataset, m.sample_id) for m in found} == {("spa", rows_id(warehouse, "spa", 3)), ("inbc", rows[0]["sample_id"])}
     assert any("rotation 90, actions say -90" in m.problem for m in found)
 
@@ -218,8 +219,8 @@ def rows_id(warehouse: Path, dataset: str, i: int) -> str:
 
 
 def test_mixtures_nest_cap_and_keep_trajectory_frames_for_star(warehouse: Path) -> None:
-    index = read_table(warehouse, "conversations").select(["sample_id", "dataset", "variant"])
-    tables = {t["config"][0].as_py(): t for t in mixtures(warehouse_index(warehouse), 0, "run")}
+    index = read_table(Warehouse.at(warehouse), "conversations").select(["sample_id", "dataset", "variant"])
+    tables = {t["config"][0].as_py(): t for t in mixtures(warehouse_index(Warehouse.at(warehouse)), 0, "run")}
     assert set(tables) == {f"{m}+{c}" for m in ("inbc", "dinbc", "dinbc_l") for c in CONFIGS}
     variant = dict(zip(index["sample_id"].to_pylist(), index["variant"].to_pylist(), strict=True))
 
@@ -236,8 +237,8 @@ def test_mixtures_nest_cap_and_keep_trajectory_frames_for_star(warehouse: Path) 
     assert len([d for d in half["inbc+A"]["dataset"].to_pylist() if d == "loc"]) == 3
     shuffled = index.take(list(reversed(range(index.num_rows))))
     assert [t.to_pylist() for t in mixtures(table_index(shuffled), 0, "run")] == [t.to_pylist() for t in tables.values()]
-    counts = write_mixtures(warehouse, 0, "run")
-    assert read_table(warehouse, "mixtures").num_rows == sum(counts.values())
+    counts = write_mixtures(Warehouse.at(warehouse), 0, "run")
+    assert read_table(Warehouse.at(warehouse), "mixtures").num_rows == sum(counts.values())
 
 
 def test_subsets_are_uniform_over_tasks_nested_and_seeded() -> None:
@@ -266,10 +267,10 @@ def test_same_configuration_and_seed_give_the_same_bytes(warehouse: Path, tmp_pa
     _write_part(other, "visual_manipulation-L1-000001", [2])
     names = [*DATASETS, "inbc:single-step", "rt2:d"]
     parts = dict.fromkeys(["visual_manipulation-L1-000000", "visual_manipulation-L1-000001"], "")
-    counts = {name: generate_unit(name, other, parts, 0, "run", None)[0] for name in reversed(names)}
-    assert sum(counts.values()) == read_table(warehouse, "conversations").num_rows
-    write_mixtures(warehouse, 0, "run")
-    write_mixtures(other, 0, "run")
+    counts = {name: generate_unit(name, Warehouse.at(other), parts, 0, "run", None)[0] for name in reversed(names)}
+    assert sum(counts.values()) == read_table(Warehouse.at(warehouse), "conversations").num_rows
+    write_mixtures(Warehouse.at(warehouse), 0, "run")
+    write_mixtures(Warehouse.at(other), 0, "run")
     for table in ("conversations", "mixtures"):
         mine = sorted(p.relative_to(warehouse) for p in (warehouse / table).rglob("*.parquet"))
         assert mine == sorted(p.relative_to(other) for p in (other / table).rglob("*.parquet")) and mine

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from prefect_server import CLI, PREFECT, start, stop
 
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.sql import query
 
 POOL = "llara-test"
@@ -85,9 +86,9 @@ def test_a_process_worker_runs_the_deployed_pipeline(prefect_server_for_commands
 
     assert out["state"] == "COMPLETED", (tmp_path / "worker.log").read_text()[-3000:]
     assert {"llara-data-run", "composition-samples-per-dataset-and-variant"} <= set(out["artifacts"])
-    samples = dict(query(str(warehouse), "SELECT dataset, count(*) FROM conversations GROUP BY 1")[1])
+    samples = dict(query(Warehouse.at(str(warehouse)), "SELECT dataset, count(*) FROM conversations GROUP BY 1")[1])
     assert set(samples) == {"inbc", "loc"} and all(n > 0 for n in samples.values())
-    status, version = query(str(warehouse), "SELECT status, code_version FROM runs")[1][0]
+    status, version = query(Warehouse.at(str(warehouse)), "SELECT status, code_version FROM runs")[1][0]
     assert status == "completed" and version.startswith("0.")  # the worker's code names itself
     assert list(worker_dir.iterdir()) == []  # the worker's directory plays no part
 

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from llara_data.cli import embedded_server
+from llara_data import workers
 from llara_data.processes import is_running
-from llara_data_flows import workers
+from llara_data_cli import embedded_server
 
 
 def _environment(pid: int) -> dict[str, str]:

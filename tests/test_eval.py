@@ -29,6 +29,7 @@ from llara_data.sim.poses import IDENTITY, yaw_quaternion
 from llara_data.tasks.episode_loop import simulate_episode
 from llara_data.text.parse import ParseError
 from llara_data.text.rt2 import encode_table
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import load_manifest
 from llara_data.warehouse.sql import query
 
@@ -201,19 +202,20 @@ def test_evaluate_commits_both_tables_and_a_recording(tmp_path: Path) -> None:
     lines: list[str] = []
     report = evaluate(config, progress=lines.append)
     assert report.episodes == 4 and report.solved == 4 and len(lines) == 2
-    manifest = load_manifest(tmp_path)
+    manifest = load_manifest(Warehouse.at(tmp_path))
     assert manifest and len(manifest["eval_runs"]) == 1 and len(manifest["eval_episodes"]) == 1
-    runs = query(tmp_path, "SELECT policy, dataset, described_by, n_episodes, n_success, seed FROM eval_runs")[1]
+    runs = query(Warehouse.at(tmp_path), "SELECT policy, dataset, described_by, n_episodes, n_success, seed FROM eval_runs")[1]
     assert runs == [("oracle-text", "dinbc", "oracle-boxes", 4, 4, 0)]
     sql = "SELECT partition, seed, success, steps, trace[1].outcome, trace[1].answer FROM eval_episodes ORDER BY ALL"
-    rows = query(tmp_path, sql)[1]
+    rows = query(Warehouse.at(tmp_path), sql)[1]
     assert [r[:4] for r in rows] == [(p, s, True, 1) for p in ("L1", "L2") for s in eval_seeds(0, 2)]
     assert all(r[4] == EXECUTED and r[5].startswith("Step 1: Pick up the <p>") for r in rows)
     again = evaluate(config)  # a second run adds its own rows
     assert again.run_id != report.run_id
-    assert query(tmp_path, "SELECT count(DISTINCT run_id), count(*) FROM eval_episodes")[1] == [(2, 8)]
+    assert query(Warehouse.at(tmp_path), "SELECT count(DISTINCT run_id), count(*) FROM eval_episodes")[1] == [(2, 8)]
     assert report.recording is not None and Path(report.recording).is_file()
-    ids = [r[0] for r in query(tmp_path, f"SELECT episode_id FROM eval_episodes WHERE run_id = '{report.run_id}'")[1]]
+    found = query(Warehouse.at(tmp_path), f"SELECT episode_id FROM eval_episodes WHERE run_id = '{report.run_id}'")[1]
+    ids = [r[0] for r in found]
     logged = {eid: _logged_texts(report.recording, f"/{episode_root(eid)}/conversations/eval") for eid in ids}
     recorded = [eid for eid, texts in logged.items() if texts]
     assert len(recorded) == 2  # record=1 per task and partition
@@ -228,7 +230,7 @@ def test_evaluate_into_a_warehouse_at_an_fsspec_url(tmp_path: Path, monkeypatch)
     url = f"memory://llara-eval-{tmp_path.name}/warehouse"
     report = evaluate(EvalConfig(tasks=(TASK,), partitions=("L1",), episodes=2, warehouse=url, record=1))
     assert (report.episodes, report.solved) == (2, 2)
-    assert query(url, "SELECT n_episodes, n_success FROM eval_runs")[1] == [(2, 2)]
+    assert query(Warehouse.at(url), "SELECT n_episodes, n_success FROM eval_runs")[1] == [(2, 2)]
     assert report.recording.startswith(storage.location(url) + "/audit/") and storage.is_file(report.recording)
     assert list(tmp_path.iterdir()) == []  # nothing of it on the local disk
 

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from llara_data.cli.common import Parser
-from llara_data.cli.evaluate import add_eval_arguments, cmd_eval
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.sql import query
+from llara_data_cli.common import Parser
+from llara_data_cli.evaluate import add_eval_arguments, cmd_eval
 
 
 def parser() -> argparse.ArgumentParser:
@@ -73,7 +74,7 @@ def test_an_evaluation_from_the_command_line(tmp_path: Path, capsys: pytest.Capt
     assert "mean of L1, L2: 100.0" in printed.out and f"Recording: {out}" in printed.out
     assert "Traceback" not in printed.out + printed.err
     assert out.is_file()
-    rows = query(warehouse, "SELECT n_episodes, n_success, described_by, recording FROM eval_runs")[1]
+    rows = query(Warehouse.at(warehouse), "SELECT n_episodes, n_success, described_by, recording FROM eval_runs")[1]
     assert rows == [(6, 6, "oracle-boxes", str(out))]
 
 

@@ -21,6 +21,7 @@ from llara_data.policy.interface import PolicyError, Query
 from llara_data.policy.loop import EXECUTED, UNPARSED
 from llara_data.policy.openai_client import OpenAIPolicy
 from llara_data.policy.plugins import PolicySpec
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.sql import query
 
 VALID = (
@@ -157,7 +158,7 @@ def test_an_evaluation_against_the_server_completes(server: FakeServer, tmp_path
     config = EvalConfig(spec, tasks=("visual_manipulation",), partitions=("L1",), episodes=2, warehouse=str(tmp_path), record=0)
     report = evaluate(config)
     assert report.episodes == 2 and report.unparsed_steps == 2
-    rows = query(tmp_path, "SELECT seed, steps, trace FROM eval_episodes ORDER BY seed")[1]
+    rows = query(Warehouse.at(tmp_path), "SELECT seed, steps, trace FROM eval_episodes ORDER BY seed")[1]
     outcomes = [[s["outcome"] for s in trace] for _, _, trace in rows]
     assert outcomes == [[EXECUTED, UNPARSED, EXECUTED], [EXECUTED, UNPARSED, EXECUTED]]
     answers = [s["answer"] for _, _, trace in rows for s in trace]
@@ -166,4 +167,4 @@ def test_an_evaluation_against_the_server_completes(server: FakeServer, tmp_path
     assert executed["pick_xy"] == [0.5, 0.6015625] and executed["rotation_deg"] == 30 and executed["error"] is None
     assert rows[0][2][1]["error"].startswith("no action in")
     assert len(server.requests) == 8  # 6 answers, plus the timed-out and the failed request
-    assert query(tmp_path, "SELECT policy, model FROM eval_runs")[1] == [("openai", "llara-7b")]
+    assert query(Warehouse.at(tmp_path), "SELECT policy, model FROM eval_runs")[1] == [("openai", "llara-7b")]

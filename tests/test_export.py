@@ -11,6 +11,7 @@ from llara_data.annotate.rows import episode_rows
 from llara_data.export import llava
 from llara_data.export.llava import ExportError, export_llava
 from llara_data.stages.generate import generate_unit
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report import SECTIONS, composition, to_markdown
 from llara_data.warehouse.views import publish_views
@@ -22,15 +23,15 @@ def warehouse(tmp_path: Path) -> Path:
     wh = tmp_path / "wh"
     for seed in (0, 1):
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
-            write_rows(wh, name, rows, f"p{seed}")
+            write_rows(Warehouse.at(wh), name, rows, f"p{seed}")
         for dataset in ("inbc", "loc", "det"):
-            generate_unit(dataset, wh, {f"p{seed}": ""}, 0, "run", None)
-    publish_views(wh)
+            generate_unit(dataset, Warehouse.at(wh), {f"p{seed}": ""}, 0, "run", None)
+    publish_views(Warehouse.at(wh))
     return wh
 
 
 def test_llava_export_round_trips(warehouse: Path, tmp_path: Path) -> None:
-    summary = export_llava(warehouse, "loc", tmp_path / "out")
+    summary = export_llava(Warehouse.at(warehouse), "loc", tmp_path / "out")
     records = json.loads((tmp_path / "out" / "llava.json").read_text())
     assert summary.samples == len(records) == 2 * (3 * 3 + 2)
     assert len({r["id"] for r in records}) == len(records)
@@ -46,31 +47,31 @@ def test_llava_export_round_trips(warehouse: Path, tmp_path: Path) -> None:
 
 def test_missing_dataset_or_configuration_lists_what_exists(warehouse: Path, tmp_path: Path) -> None:
     with pytest.raises(ExportError, match="it has: det, inbc, loc"):
-        export_llava(warehouse, "dinbc", tmp_path / "out")
+        export_llava(Warehouse.at(warehouse), "dinbc", tmp_path / "out")
     with pytest.raises(ExportError, match="no configuration 'inbc\\+D'"):
-        export_llava(warehouse, "inbc", tmp_path / "out", aux_config="D")
+        export_llava(Warehouse.at(warehouse), "inbc", tmp_path / "out", aux_config="D")
     assert not (tmp_path / "out").exists()
 
 
 def test_a_failed_export_leaves_the_previous_one(warehouse: Path, tmp_path: Path, monkeypatch) -> None:
     out = tmp_path / "out"
-    export_llava(warehouse, "inbc", out)
+    export_llava(Warehouse.at(warehouse), "inbc", out)
     before = (out / "llava.json").read_text()
     with pytest.raises(ExportError, match="not empty"):
-        export_llava(warehouse, "det", out)
+        export_llava(Warehouse.at(warehouse), "det", out)
 
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
     monkeypatch.setattr(llava, "_write_json", boom)
     with pytest.raises(OSError):
-        export_llava(warehouse, "det", out, overwrite=True)
+        export_llava(Warehouse.at(warehouse), "det", out, overwrite=True)
     assert (out / "llava.json").read_text() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "wh"]
 
 
 def test_composition_report_counts(warehouse: Path) -> None:
-    sections = {s.title: s for s in composition(warehouse)}
+    sections = {s.title: s for s in composition(Warehouse.at(warehouse))}
     assert set(sections) == set(SECTIONS)
     assert sections["episodes per task and partition"].rows == [("visual_manipulation", "L1", 2, 2, 4)]
     per_dataset = {(r[0], r[1]): r[2] for r in sections["samples per dataset and variant"].rows}

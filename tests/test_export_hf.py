@@ -13,14 +13,15 @@ import pytest
 from PIL import Image
 
 from llara_data.annotate.rows import episode_rows
-from llara_data.cli import main
 from llara_data.datasets.mixtures import write_mixtures
 from llara_data.export import hf
 from llara_data.export.hf import ExportError, export_hf, messages, validation_episodes
 from llara_data.stages.generate import generate_unit
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.sql import query
 from llara_data.warehouse.views import publish_views
+from llara_data_cli import main
 from tests.conftest import make_episode
 
 EPISODES = 5
@@ -32,21 +33,21 @@ def warehouse(tmp_path_factory: pytest.TempPathFactory) -> Path:
     wh = tmp_path_factory.mktemp("hf") / "wh"
     for seed in range(EPISODES):
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
-            write_rows(wh, name, rows, f"p{seed}")
+            write_rows(Warehouse.at(wh), name, rows, f"p{seed}")
         for dataset in ("inbc", "loc", "det"):
-            generate_unit(dataset, wh, {f"p{seed}": ""}, 0, RUN_ID, None)
+            generate_unit(dataset, Warehouse.at(wh), {f"p{seed}": ""}, 0, RUN_ID, None)
     now = datetime.now(UTC)
     run = dict(run_id=RUN_ID, started_at=now, finished_at=now, config_json="{}", code_version="9.9.9+abc1234", status="ok")
-    write_rows(wh, "runs", [run], "runs")
-    write_mixtures(wh, 0, RUN_ID)
-    publish_views(wh)
+    write_rows(Warehouse.at(wh), "runs", [run], "runs")
+    write_mixtures(Warehouse.at(wh), 0, RUN_ID)
+    publish_views(Warehouse.at(wh))
     return wh
 
 
 @pytest.fixture(scope="module")
 def exported(warehouse: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("hf-out") / "loc"
-    export_hf(warehouse, "loc", out, validation=0.4, seed=0)
+    export_hf(Warehouse.at(warehouse), "loc", out, validation=0.4, seed=0)
     return out
 
 
@@ -65,8 +66,8 @@ def test_datasets_loads_images_and_messages(exported: Path, warehouse: Path) -> 
     row = ds["train"][0]
     picture = row["images"][0]
     assert isinstance(picture, Image.Image) and picture.size == (256, 128)
-    ref = query(warehouse, f"SELECT images[1] FROM conversations WHERE sample_id = '{row['sample_id']}'")[1][0][0]
-    stored = query(warehouse, f"SELECT image.bytes FROM frames WHERE image.path = '{ref}'")[1][0][0]
+    ref = query(Warehouse.at(warehouse), f"SELECT images[1] FROM conversations WHERE sample_id = '{row['sample_id']}'")[1][0][0]
+    stored = query(Warehouse.at(warehouse), f"SELECT image.bytes FROM frames WHERE image.path = '{ref}'")[1][0][0]
     assert picture.tobytes() == Image.open(io.BytesIO(stored)).tobytes()  # the very frame the sample names
     user, assistant = row["messages"]
     assert (user["role"], assistant["role"]) == ("user", "assistant")
@@ -91,7 +92,8 @@ def test_every_sample_once_split_by_episode(exported: Path, warehouse: Path) -> 
     assert train and validation and not train & validation
     assert train | validation == {f"ep{i}" for i in range(EPISODES)}
     ids = sorted([*ds["train"]["sample_id"], *ds["validation"]["sample_id"]])
-    assert ids == sorted(r[0] for r in query(warehouse, "SELECT sample_id FROM conversations WHERE dataset = 'loc'")[1])
+    loc = query(Warehouse.at(warehouse), "SELECT sample_id FROM conversations WHERE dataset = 'loc'")[1]
+    assert ids == sorted(r[0] for r in loc)
 
 
 def test_split_is_seeded_and_order_free() -> None:
@@ -124,9 +126,9 @@ def test_card_counts_and_provenance(exported: Path, warehouse: Path) -> None:
 
 
 def test_a_mixture_exports_its_datasets(warehouse: Path, tmp_path: Path) -> None:
-    summary = export_hf(warehouse, "inbc", tmp_path / "mix", aux_config="A")
+    summary = export_hf(Warehouse.at(warehouse), "inbc", tmp_path / "mix", aux_config="A")
     ds = _load(tmp_path / "mix")
-    expected = query(warehouse, "SELECT dataset, count(*) FROM mixtures WHERE config = 'inbc+A' GROUP BY 1")[1]
+    expected = query(Warehouse.at(warehouse), "SELECT dataset, count(*) FROM mixtures WHERE config = 'inbc+A' GROUP BY 1")[1]
     got = Counter(r["dataset"] for s in ds for r in ds[s])
     assert got == dict(expected) and sum(summary.samples.values()) == sum(got.values())
     assert "# inbc+A" in (tmp_path / "mix" / "README.md").read_text()
@@ -135,7 +137,7 @@ def test_a_mixture_exports_its_datasets(warehouse: Path, tmp_path: Path) -> None
 def test_shards_roll_over_and_stream_in_batches(warehouse: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(hf, "SHARD_BYTES", 1)
     monkeypatch.setattr(hf, "BATCH_ROWS", 4)
-    summary = export_hf(warehouse, "loc", tmp_path / "out", validation=0.0)
+    summary = export_hf(Warehouse.at(warehouse), "loc", tmp_path / "out", validation=0.0)
     shards = sorted((tmp_path / "out" / "data").iterdir())
     assert len(shards) > 2 and shards[0].name == f"train-00000-of-{len(shards):05d}.parquet"
     assert all(pq.ParquetFile(s).metadata.num_rows <= 4 for s in shards)
@@ -149,23 +151,23 @@ def _load_train(out: Path) -> datasets.Dataset:
 
 def test_a_failed_export_leaves_the_previous_one(warehouse: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "out"
-    export_hf(warehouse, "det", out)
+    export_hf(Warehouse.at(warehouse), "det", out)
     before = sorted(p.relative_to(out) for p in out.rglob("*"))
     monkeypatch.setattr(hf, "messages", lambda human, gpt: [{"role": "user", "content": []}])
     with pytest.raises(ExportError, match="placeholder"):
-        export_hf(warehouse, "loc", out, overwrite=True)
+        export_hf(Warehouse.at(warehouse), "loc", out, overwrite=True)
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
 
 
 def test_out_in_the_warehouse_or_over_other_files_is_refused(warehouse: Path, tmp_path: Path) -> None:
     with pytest.raises(ExportError, match="would overwrite the warehouse"):
-        export_hf(warehouse, "loc", warehouse / "hf", overwrite=True)
+        export_hf(Warehouse.at(warehouse), "loc", warehouse / "hf", overwrite=True)
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "notes.txt").write_text("keep")
     with pytest.raises(ExportError, match="holds no earlier export"):
-        export_hf(warehouse, "loc", mine, overwrite=True)
+        export_hf(Warehouse.at(warehouse), "loc", mine, overwrite=True)
     assert (mine / "notes.txt").read_text() == "keep" and not (warehouse / "hf").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
 
@@ -209,5 +211,6 @@ def test_trl_reads_the_rows(exported: Path, warehouse: Path) -> None:
     filled = data_utils.prepare_multimodal_messages(row["messages"], row["images"])
     assert [p["image"] for p in filled[0]["content"] if p["type"] == "image"] == row["images"]
     text = data_utils.maybe_apply_chat_template({"messages": row["messages"]}, tokenizer)["text"]
-    human, gpt = query(warehouse, f"SELECT human, gpt FROM conversations WHERE sample_id = '{row['sample_id']}'")[1][0]
+    sql = f"SELECT human, gpt FROM conversations WHERE sample_id = '{row['sample_id']}'"
+    human, gpt = query(Warehouse.at(warehouse), sql)[1][0]
     assert text == f"user: {human}\n\nassistant: {gpt}\n\n"

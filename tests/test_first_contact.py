@@ -18,6 +18,7 @@ from conftest import shared_path
 
 from llara_data.config import RunConfig
 from llara_data.text.templates import DEFAULT_DIR
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import run_pipeline
 
@@ -55,10 +56,10 @@ def test_an_import_with_no_usable_input_says_so_in_one_line_and_commits_its_reje
     assert result.stdout.startswith("llara-data import mcap ") and ": 1 input\n" in result.stdout
     lines = result.stderr.strip().splitlines()
     assert lines == ['llara-data: 0 of 1 inputs usable; 1 rejected: see `llara-data sql "SELECT * FROM rejects"`']
-    rejects = read_table(warehouse, "rejects").to_pylist()
+    rejects = read_table(Warehouse.at(warehouse), "rejects").to_pylist()
     assert [(r["source_path"], r["stage"]) for r in rejects] == [(str(bad), "import")]
     assert "not an MCAP file" in rejects[0]["reason"]
-    runs = read_table(warehouse, "runs").to_pylist()
+    runs = read_table(Warehouse.at(warehouse), "runs").to_pylist()
     assert [r["status"] for r in runs] == ["rejected"]
 
 
@@ -74,15 +75,15 @@ def test_an_import_of_one_good_and_two_bad_inputs_commits_the_good_one(sim_wareh
     assert result.returncode == 0, result.stdout + result.stderr
     assert_clean(result)
     assert "Inputs:    3 given, 1 usable" in result.stdout
-    episodes = read_table(warehouse, "episodes").to_pylist()
+    episodes = read_table(Warehouse.at(warehouse), "episodes").to_pylist()
     assert len(episodes) == 1 and episodes[0]["mcap_path"].startswith("mcap/")
-    rejected = sorted(Path(r["source_path"]).name for r in read_table(warehouse, "rejects").to_pylist())
+    rejected = sorted(Path(r["source_path"]).name for r in read_table(Warehouse.at(warehouse), "rejects").to_pylist())
     assert rejected == ["garbage.mcap", "truncated.mcap"]
-    assert read_table(warehouse, "conversations").num_rows > 0
+    assert read_table(Warehouse.at(warehouse), "conversations").num_rows > 0
 
     again = llara("import", "mcap", str(inputs), "--warehouse", str(warehouse), "--audit", "0", cwd=tmp_path)
     assert again.returncode == 0 and "nothing changed" in again.stdout, again.stdout + again.stderr
-    assert len(read_table(warehouse, "rejects")) == 2, "a re-run of the same input adds no rejects"
+    assert len(read_table(Warehouse.at(warehouse), "rejects")) == 2, "a re-run of the same input adds no rejects"
 
 
 def test_annotate_and_generate_redo_an_imported_warehouse_only_where_something_changed(harness, tmp_path: Path) -> None:
@@ -91,14 +92,14 @@ def test_annotate_and_generate_redo_an_imported_warehouse_only_where_something_c
     inputs = tuple(str(p) for p in sorted(sample.iterdir()) if p.name in ("rotate", "visual_manipulation"))
     base = {"warehouse": str(warehouse), "audit_episodes": 0, "workers": 1}
     run_pipeline(RunConfig(source="vima", inputs=inputs, **base))
-    before = {name: read_table(warehouse, name) for name in ("boxes", "conversations", "mixtures")}
+    before = {name: read_table(Warehouse.at(warehouse), name) for name in ("boxes", "conversations", "mixtures")}
 
     annotated = run_pipeline(RunConfig(source="warehouse", stage="annotate", datasets=(), **base))
     assert annotated.work() == {"simulated": 0, "annotated": 0, "generated": 0, "mixed": 0, "skipped": 1}
     generated = run_pipeline(RunConfig(source="warehouse", stage="generate", **base))
     assert (generated.generated, generated.mixed) == (0, 0) and generated.skipped == 11 + 1
     assert generated.episodes == annotated.episodes > 0
-    assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
+    assert all(read_table(Warehouse.at(warehouse), name).equals(table) for name, table in before.items())
 
     pools = tmp_path / "pools"
     pools.mkdir()
@@ -107,7 +108,7 @@ def test_annotate_and_generate_redo_an_imported_warehouse_only_where_something_c
     (pools / "loc.json").write_text(json.dumps(loc))
     reworded = run_pipeline(RunConfig(source="warehouse", stage="generate", templates_dir=str(pools), **base))
     assert reworded.generated == 1 and reworded.mixed == 1  # only loc uses the changed pool
-    rows = read_table(warehouse, "conversations").to_pylist()
+    rows = read_table(Warehouse.at(warehouse), "conversations").to_pylist()
     assert all(r["human"].startswith("<image>\nReworded: ") for r in rows if r["dataset"] == "loc")
     untouched = [r for r in before["conversations"].to_pylist() if r["dataset"] != "loc"]
     assert [r for r in rows if r["dataset"] != "loc"] == untouched

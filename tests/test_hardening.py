@@ -13,7 +13,9 @@ import pytest
 
 from llara_data.annotate.rows import episode_rows
 from llara_data.record.mcap_writer import write_episode
-from llara_data.warehouse.manifest import MANIFEST, commit
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import MANIFEST
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.views import DATABASE_NAME, publish_views
 from tests.conftest import make_episode
@@ -39,9 +41,10 @@ def test_warehouse_files_honour_the_umask(tmp_path: Path, mask: int, expected: i
     root = tmp_path / "wh"
     with umask(mask):
         rows = episode_rows(make_episode(0), "ep0", "mcap/ep0.mcap")
-        written = [Path(p) for name, table in rows.items() for p in write_rows(root, name, table, "p0", ATTEMPT)]
-        commit(root, ATTEMPT)
-        publish_views(root)
+        attempt = Attempt(Warehouse.at(root), ATTEMPT)
+        written = [Path(p) for name, table in rows.items() for p in write_rows(attempt, name, table, "p0")]
+        attempt.commit()
+        publish_views(Warehouse.at(root))
         mcap = Path(write_episode(make_episode(0), root / "mcap" / "ep0.mcap"))
     files = [root / MANIFEST, root / DATABASE_NAME, mcap, *(root / p.relative_to(root) for p in written)]
     assert written and all(f.is_file() for f in files)
@@ -74,9 +77,10 @@ def _import_rejects(warehouse: Path, annotations: Path, attempt: str, seed: int 
     config = RunConfig(source="coco", inputs=(str(annotations),), images=images, tasks=(), seed=seed)
     units, rejects = plan_imports(config)
     for unit in units:
-        rejects += import_unit(unit, warehouse, config.run_id).rejects
-    write_import_rejects(warehouse, config, rejects, attempt)
-    commit(warehouse, attempt)
+        rejects += import_unit(unit, Warehouse.at(warehouse), config.run_id).rejects
+    into = Attempt(Warehouse.at(warehouse), attempt)
+    write_import_rejects(into, config, rejects)
+    into.commit()
     return config.run_id
 
 
@@ -88,7 +92,7 @@ def test_rejects_accumulate_across_imports_and_a_rerun_does_not_duplicate(tmp_pa
     second = _coco_with_rejects(tmp_path / "second", ["gone3.png"])
     run_a = _import_rejects(warehouse, first, "20990101T000000000001x1")
     run_b = _import_rejects(warehouse, second, "20990101T000000000002x1")
-    rows = read_table(warehouse, "rejects").to_pylist()
+    rows = read_table(Warehouse.at(warehouse), "rejects").to_pylist()
     assert sorted((Path(r["source_path"]).name, r["run_id"]) for r in rows) == [
         ("gone1.png", run_a),
         ("gone2.png", run_a),
@@ -97,7 +101,8 @@ def test_rejects_accumulate_across_imports_and_a_rerun_does_not_duplicate(tmp_pa
     assert all(r["reason"] for r in rows)
     again = _import_rejects(warehouse, first, "20990101T000000000003x1", seed=1)  # same inputs, another run id
     assert again != run_a
-    assert sorted((Path(r["source_path"]).name, r["run_id"]) for r in read_table(warehouse, "rejects").to_pylist()) == [
+    rejects = read_table(Warehouse.at(warehouse), "rejects").to_pylist()
+    assert sorted((Path(r["source_path"]).name, r["run_id"]) for r in rejects) == [
         ("gone1.png", again),
         ("gone2.png", again),
         ("gone3.png", run_b),
@@ -111,9 +116,9 @@ def exported_warehouse(tmp_path: Path) -> Path:
 
     wh = tmp_path / "wh"
     for name, rows in episode_rows(make_episode(0), "ep0", "ep0.mcap").items():
-        write_rows(wh, name, rows, "p0")
-    generate_unit("loc", wh, {"p0": ""}, 0, "run", None)
-    publish_views(wh)
+        write_rows(Warehouse.at(wh), name, rows, "p0")
+    generate_unit("loc", Warehouse.at(wh), {"p0": ""}, 0, "run", None)
+    publish_views(Warehouse.at(wh))
     return wh
 
 
@@ -138,15 +143,15 @@ def test_an_export_never_replaces_the_warehouse_or_a_foreign_folder(exported_war
         (foreign / "chapter1.tex", "not a folder"),
     ]:
         with pytest.raises(ExportError, match=message):
-            export_llava(wh, "loc", out, overwrite=True)
+            export_llava(Warehouse.at(wh), "loc", out, overwrite=True)
     assert _tree(wh) == before and (foreign / "chapter1.tex").read_text() == "years of work"
     out = tmp_path / "export"
-    first = export_llava(wh, "loc", out)
+    first = export_llava(Warehouse.at(wh), "loc", out)
     assert (out / MARKER).is_file()
-    assert export_llava(wh, "loc", out, overwrite=True).samples == first.samples  # an earlier export may go
+    assert export_llava(Warehouse.at(wh), "loc", out, overwrite=True).samples == first.samples  # an earlier export may go
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert export_llava(wh, "loc", empty).samples == first.samples
+    assert export_llava(Warehouse.at(wh), "loc", empty).samples == first.samples
 
 
 def test_the_console_refuses_to_export_over_the_warehouse(exported_warehouse: Path, tmp_path: Path) -> None:
@@ -168,7 +173,7 @@ def _validated(**settings: object):
     from llara_data.datasets.registry import GENERATORS
     from llara_data.tasks import TASKS
 
-    return validate(RunConfig(**settings), {name: cls.levels for name, cls in TASKS.items()}, sorted(GENERATORS))
+    return validate(RunConfig.from_settings(settings), {name: cls.levels for name, cls in TASKS.items()}, sorted(GENERATORS))
 
 
 def _toml(tmp_path: Path, text: str) -> dict[str, object]:
@@ -306,19 +311,17 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     }
     (tmp_path / "boxes.json").write_text(json.dumps(coco))
     warehouse = tmp_path / "wh"
-    summary = import_coco(tmp_path / "boxes.json", tmp_path / "img", warehouse, "run")
-    annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
-    made = {
-        name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0]
-        for name in ("coco_rotation", "coco_put_on_top")
-    }
+    summary = import_coco(tmp_path / "boxes.json", tmp_path / "img", Warehouse.at(warehouse), "run")
+    attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
+    annotate_shard(summary.mcap_paths, attempt, "p0", "run")
+    made = {name: generate_unit(name, attempt, {"p0": ""}, 0, "run")[0] for name in ("coco_rotation", "coco_put_on_top")}
     assert made == {"coco_rotation": 2, "coco_put_on_top": 1}
-    assert check_warehouse(warehouse, attempt=ATTEMPT) == []
+    assert check_warehouse(attempt) == []
 
     from llara_data.warehouse.parquet import read_table
 
-    rows = read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist()
-    episodes = load_episodes(warehouse, "p0", ATTEMPT)
+    rows = read_table(attempt, "conversations").to_pylist()
+    episodes = load_episodes(attempt, "p0")
     (on_top,) = [r for r in rows if r["dataset"] == "coco_put_on_top"]
     rotation = next(r for r in rows if r["dataset"] == "coco_rotation")
     tampered = [

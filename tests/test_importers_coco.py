@@ -23,6 +23,8 @@ from llara_data.importers.coco import PixelBox, boxes_mask
 from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
@@ -109,27 +111,24 @@ def test_boxes_mask_keeps_every_extent_even_for_identical_and_shared_edge_boxes(
 
 def test_import_and_annotate_store_the_sizes_and_boxes(coco: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    summary = import_coco(coco, tmp_path / "img", warehouse, "run")
+    attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
+    summary = import_coco(coco, tmp_path / "img", Warehouse.at(warehouse), "run")
     assert summary.rejects == [] and len(summary.mcap_paths) == 3
     assert all("/mcap/coco/" in p for p in summary.mcap_paths)
     assert read_episode(summary.mcap_paths[0]).source == "coco"
-    annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
-    frames = {(r["width"], r["height"]) for r in read_table(warehouse, "frames", attempt=ATTEMPT).to_pylist()}
+    annotate_shard(summary.mcap_paths, attempt, "p0", "run")
+    frames = {(r["width"], r["height"]) for r in read_table(attempt, "frames").to_pylist()}
     assert frames == {(640, 320), (640, 480), (64, 64)}
-    ids = {e["seed"]: e["episode_id"] for e in read_table(warehouse, "episodes", attempt=ATTEMPT).to_pylist()}
-    boxes = {(b["episode_id"], b["name"]): b for b in read_table(warehouse, "boxes", attempt=ATTEMPT).to_pylist()}
+    ids = {e["seed"]: e["episode_id"] for e in read_table(attempt, "episodes").to_pylist()}
+    boxes = {(b["episode_id"], b["name"]): b for b in read_table(attempt, "boxes").to_pylist()}
     duck = boxes[(ids[11], "duck")]
     assert (duck["x1"], duck["y1"], duck["x2"], duck["y2"]) == (100, 50, 160, 89)
     # normalised by each image's own size (LLaRA's convention: integer centre, size x2 - x1)
     assert (duck["cx"], duck["cy"], duck["w"], duck["h"]) == (130 / 640, 69 / 320, 60 / 640, 39 / 320)
     assert boxes[(ids[12], "cupcake")]["h"] == 479 / 480
-    assert generate_unit("loc", warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] == 4
-    assert generate_unit("det", warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] == 2  # images with a box
-    det = next(
-        r
-        for r in read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist()
-        if r["dataset"] == "det" and "duck" in r["gpt"]
-    )
+    assert generate_unit("loc", attempt, {"p0": ""}, 0, "run")[0] == 4
+    assert generate_unit("det", attempt, {"p0": ""}, 0, "run")[0] == 2  # images with a box
+    det = next(r for r in read_table(attempt, "conversations").to_pylist() if r["dataset"] == "det" and "duck" in r["gpt"])
     assert det["gpt"].startswith("<scene><p>duck</p> at <b>(0.203, 0.216), {0.094, 0.122}</b>. <p>cupcake</p>")
 
 
@@ -187,11 +186,11 @@ def test_bad_entries_are_rejected_with_reasons_and_the_rest_import(tmp_path: Pat
 def test_a_malformed_annotations_file_is_one_reject(tmp_path: Path, content: str, reason: str) -> None:
     path = tmp_path / "boxes.json"
     path.write_text(content)
-    summary = import_coco(path, tmp_path, tmp_path / "wh", "run")
+    summary = import_coco(path, tmp_path, Warehouse.at(tmp_path / "wh"), "run")
     assert summary.mcap_paths == [] and len(summary.rejects) == 1
     assert summary.rejects[0]["source_path"] == str(path) and summary.rejects[0]["reason"].startswith(reason)
     assert (
-        import_coco(tmp_path / "missing.json", tmp_path, tmp_path / "wh", "run").rejects[0]["reason"]
+        import_coco(tmp_path / "missing.json", tmp_path, Warehouse.at(tmp_path / "wh"), "run").rejects[0]["reason"]
         == "annotations file not found"
     )
 
@@ -200,8 +199,9 @@ def test_a_malformed_annotations_file_is_one_reject(tmp_path: Path, content: str
 def tables(coco: Path, tmp_path: Path) -> list:
     """The fixture's images, imported and annotated."""
     warehouse = tmp_path / "wh"
-    annotate_shard(import_coco(coco, tmp_path / "img", warehouse, "run").mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
-    return load_episodes(warehouse, "p0", ATTEMPT)
+    attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
+    annotate_shard(import_coco(coco, tmp_path / "img", attempt.warehouse, "run").mcap_paths, attempt, "p0", "run")
+    return load_episodes(attempt, "p0")
 
 
 def test_rotation_picks_and_places_at_the_box_centre_with_a_seeded_angle(tables: list) -> None:

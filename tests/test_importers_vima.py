@@ -27,6 +27,8 @@ from llara_data.record import read_episode
 from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.text.coordinates import table_to_front_pixel
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 from tests.synthetic_episodes import vima_bench_stand_ins, write_synthetic_episode
 
@@ -143,14 +145,14 @@ def test_overlapping_paths_give_each_episode_once_and_bad_paths_are_rejected(dat
 
 def test_import_writes_mcap_under_the_episode_id_and_rereads(dataset: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    summary = import_vima([dataset], warehouse, "run1")
+    summary = import_vima([dataset], Warehouse.at(warehouse), "run1")
     assert summary.rejects == [] and len(summary.mcap_paths) == 4
     folder = (dataset / "rearrange" / "000000").resolve()
     expected = warehouse / "mcap" / "rearrange" / f"{episode_id('vima', 'rearrange', 'train', str(folder))}.mcap"
     assert str(expected) in summary.mcap_paths
     episode = read_episode(expected)
     assert episode.source == "vima" and episode.source_path == str(folder) and len(episode.actions) == 2
-    again = import_vima([dataset], warehouse, "run2")
+    again = import_vima([dataset], Warehouse.at(warehouse), "run2")
     assert again.mcap_paths == summary.mcap_paths  # same inputs, same ids and files
 
 
@@ -171,7 +173,7 @@ def test_bad_episodes_are_rejected_with_reasons_and_the_rest_import(dataset: Pat
     write_synthetic_episode(stack / "000003", seed=8, n_steps=1)
     (stack / "000003" / "trajectory.pkl").unlink()
 
-    summary = import_vima([dataset], tmp_path / "wh", "run1")
+    summary = import_vima([dataset], Warehouse.at(tmp_path / "wh"), "run1")
     assert not marker.exists()
     assert len(summary.mcap_paths) == 1 and "/rotate/" in summary.mcap_paths[0]
     reasons = {Path(r["source_path"]).relative_to(dataset.resolve()).as_posix(): r["reason"] for r in summary.rejects}
@@ -192,7 +194,7 @@ def test_jpeg_frames_are_kept_byte_for_byte_and_a_truncated_one_is_rejected(data
     Image.open(rotate / "000000" / "rgb_front" / "1.jpg").convert("L").save(grey, format="JPEG")
     _replace(rotate / "000000", "rgb_front/1.jpg", grey.getvalue())  # one greyscale frame: decode them all
 
-    summary = import_vima([dataset], tmp_path / "wh", "run1")
+    summary = import_vima([dataset], Warehouse.at(tmp_path / "wh"), "run1")
     assert [Path(r["source_path"]).relative_to(dataset.resolve()).as_posix() for r in summary.rejects] == ["rotate/000001"]
     assert summary.rejects[0]["reason"].startswith("rgb_top/2.jpg: not a readable JPEG (OSError: image file is truncated")
     formats = {}
@@ -249,7 +251,7 @@ def test_workers_import_from_one_zip(dataset: Path, tmp_path: Path) -> None:
     # forkserver, as the pipeline's workers: forking this many-threaded test process can
     # leave a child waiting forever on a lock another thread held at the fork
     with multiprocessing.get_context("forkserver").Pool(2) as pool:
-        summaries = pool.starmap(import_vima_sources, [(sources[i::2], tmp_path / "wh", "run") for i in range(2)])
+        summaries = pool.starmap(import_vima_sources, [(sources[i::2], Warehouse.at(tmp_path / "wh"), "run") for i in range(2)])
     paths = sorted(p for s in summaries for p in s.mcap_paths)
     assert len(paths) == 4 and all(not s.rejects for s in summaries)
     assert all(len(read_episode(p).actions) in STEPS.values() for p in paths)
@@ -261,12 +263,13 @@ def _moved_box(boxes: list[dict], episode: str, frame: str, object_id: int, view
 
 def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dataset: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    summary = import_vima([_zip(dataset, tmp_path / "vima.zip")], warehouse, "run")
-    counts = annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
+    summary = import_vima([_zip(dataset, tmp_path / "vima.zip")], Warehouse.at(warehouse), "run")
+    counts = annotate_shard(summary.mcap_paths, attempt, "p0", "run")
     assert counts["episodes"] == 4 and counts["rejects"] == 0 and counts["actions"] == 2 * sum(STEPS.values())
     actions, boxes = (
-        read_table(warehouse, "actions", attempt=ATTEMPT).to_pylist(),
-        read_table(warehouse, "boxes", attempt=ATTEMPT).to_pylist(),
+        read_table(attempt, "actions").to_pylist(),
+        read_table(attempt, "boxes").to_pylist(),
     )
     for a in actions:
         assert a["moved_object_from"] == "masks" and a["moved_object_id"] == 5 + a["step"]  # the synthetic ground truth
@@ -274,8 +277,8 @@ def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dat
         col, row = round(a["pick_xy"][0] * 256), round(a["pick_xy"][1] * 128)
         assert box["x1"] <= col <= box["x2"] and box["y1"] <= row <= box["y2"]
     for dataset_name in ("inbc", "loc", "det"):
-        assert generate_unit(dataset_name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] > 0
-    inbc = [r for r in read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist() if r["dataset"] == "inbc"]
+        assert generate_unit(dataset_name, attempt, {"p0": ""}, 0, "run")[0] > 0
+    inbc = [r for r in read_table(attempt, "conversations").to_pylist() if r["dataset"] == "inbc"]
     assert len(inbc) == len(actions)
     assert any("<p>wooden bowl</p>" in r["human"] for r in inbc)
 
@@ -290,13 +293,14 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
     measured fit, rounding puts two picks one pixel off an edge).
     """
     warehouse = tmp_path / "wh"
-    summary = import_vima([shared_data("vima-sample")], warehouse, "run")
+    attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
+    summary = import_vima([shared_data("vima-sample")], Warehouse.at(warehouse), "run")
     assert summary.rejects == [] and len(summary.mcap_paths) == 13
-    counts = annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    counts = annotate_shard(summary.mcap_paths, attempt, "p0", "run")
     assert counts["rejects"] == 0 and counts["episodes"] == 13
     actions, boxes = (
-        read_table(warehouse, "actions", attempt=ATTEMPT).to_pylist(),
-        read_table(warehouse, "boxes", attempt=ATTEMPT).to_pylist(),
+        read_table(attempt, "actions").to_pylist(),
+        read_table(attempt, "boxes").to_pylist(),
     )
     misses = 0
     for a in actions:
@@ -310,21 +314,21 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
         misses += not (front["x1"] <= col <= front["x2"] and front["y1"] <= row <= front["y2"])
     assert misses <= 1
     produced = {
-        name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0] for name in ("inbc", "loc", "det")
+        name: generate_unit(name, attempt, {"p0": ""}, 0, "run")[0] for name in ("inbc", "loc", "det")
     }
     assert produced["inbc"] == len(actions) and produced["loc"] > produced["det"] > 0
 
     # VIMA's JPEG frames reach the frames table as the files hold them, named .jpg; the
     # prompt images (arrays in trajectory.pkl) are PNG; samples name the same files
-    sources = {r["episode_id"]: Path(r["source_path"]) for r in read_table(warehouse, "episodes", attempt=ATTEMPT).to_pylist()}
-    frames = read_table(warehouse, "frames", attempt=ATTEMPT).to_pylist()
+    sources = {r["episode_id"]: Path(r["source_path"]) for r in read_table(attempt, "episodes").to_pylist()}
+    frames = read_table(attempt, "frames").to_pylist()
     steps = [f for f in frames if f["frame"].isdigit()]
     assert steps and all(f["image"]["path"].endswith(".jpg") for f in steps)
     assert all(f["image"]["path"].endswith(".png") for f in frames if not f["frame"].isdigit())
     for f in steps:
         assert f["image"]["bytes"] == (sources[f["episode_id"]] / f"rgb_{f['view']}" / f"{f['frame']}.jpg").read_bytes()
     named = {f["image"]["path"] for f in frames}
-    samples = read_table(warehouse, "conversations", attempt=ATTEMPT).to_pylist()
+    samples = read_table(attempt, "conversations").to_pylist()
     assert samples and all(ref in named for sample in samples for ref in sample["images"])
 
 

@@ -16,7 +16,6 @@ from pathlib import Path
 import pytest
 
 from llara_data import version
-from llara_data.config import Shard
 from llara_data.record.mcap_reader import read_episode_meta
 from llara_data.stages import units
 from llara_data.stages.annotate import annotate_unit
@@ -24,16 +23,10 @@ from llara_data.stages.collect import collect_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.stages.mix import mix_unit
 from llara_data.stages.units import Work
-from llara_data.warehouse.manifest import (
-    FORMAT_VERSION,
-    MANIFEST,
-    WarehouseFormatError,
-    commit,
-    load_manifest,
-    load_units,
-    new_attempt,
-    writer_lock,
-)
+from llara_data.stages.waves import Shard
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import FORMAT_VERSION, MANIFEST, WarehouseFormatError, load_manifest, load_units, writer_lock
 
 TASKS = ("visual_manipulation", "rotate")
 DATASETS = ("inbc", "loc", "rt2", "rt2_image", "spa")
@@ -55,7 +48,7 @@ def edit(path: Path) -> None:
 
 def collect(warehouse: Path) -> dict[str, bool]:
     """task -> whether its one episode was simulated (not reused)."""
-    return {task: collect_shard(Shard(task, "L1", 0, (0,)), warehouse).attempts[0].simulated for task in TASKS}
+    return {task: collect_shard(Shard(task, "L1", 0, (0,)), Warehouse.at(warehouse)).attempts[0].simulated for task in TASKS}
 
 
 def test_an_edited_task_module_resimulates_that_task_only(source: Path, tmp_path: Path) -> None:
@@ -86,24 +79,24 @@ def test_a_changed_pillow_version_resimulates(tmp_path: Path, monkeypatch: pytes
 
 def _generate(warehouse: Path, keys: dict[str, str]) -> dict[str, int]:
     """Generate every dataset over the shards and commit; dataset -> units done."""
-    attempt, work, done = new_attempt(), Work(), {}
+    attempt, work, done = Attempt.new(Warehouse.at(warehouse)), Work(), {}
     for dataset in DATASETS:
-        _, dataset_work = generate_unit(dataset, warehouse, keys, 0, "run", None, attempt)
+        _, dataset_work = generate_unit(dataset, attempt, keys, 0, "run")
         done[dataset] = dataset_work.done
         work.add(dataset_work)
-    mixed = mix_unit(warehouse, 0, "run", attempt, work.units)[1]
+    mixed = mix_unit(attempt, 0, "run", work.units)[1]
     work.add(mixed)
     done["mix"] = mixed.done
-    commit(warehouse, attempt, units=work.units)
+    attempt.commit(units=work.units)
     return done
 
 
 def test_an_uncommitted_edit_to_a_dataset_module_regenerates_that_dataset_only(source: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    attempts = collect_shard(Shard("visual_manipulation", "L1", 0, (0, 1)), warehouse).attempts
-    attempt = new_attempt()
-    _, work = annotate_unit([a.path for a in attempts], warehouse, "p0", "run", "llara", attempt)
-    commit(warehouse, attempt, units=work.units)
+    attempts = collect_shard(Shard("visual_manipulation", "L1", 0, (0, 1)), Warehouse.at(warehouse)).attempts
+    attempt = Attempt.new(Warehouse.at(warehouse))
+    _, work = annotate_unit([a.path for a in attempts], attempt, "p0", "run", "llara")
+    attempt.commit(units=work.units)
     keys = {"p0": work.units["annotate/p0"]["key"]}
     assert _generate(warehouse, keys) == dict.fromkeys((*DATASETS, "mix"), 1)
     assert _generate(warehouse, keys) == dict.fromkeys((*DATASETS, "mix"), 0)
@@ -115,12 +108,12 @@ def test_an_uncommitted_edit_to_a_dataset_module_regenerates_that_dataset_only(s
     edit(source / "text" / "relations.py")  # spa's relations
     assert _generate(warehouse, keys) == {"inbc": 0, "loc": 0, "rt2": 0, "rt2_image": 0, "spa": 1, "mix": 1}
 
-    recorded = load_units(warehouse)
+    recorded = load_units(Warehouse.at(warehouse))
     assert recorded["generate/loc/p0"]["code"] == units.dataset_code("llara_data.datasets.loc")
     assert recorded["generate/loc/p0"]["code"] != recorded["generate/inbc/p0"]["code"]
     assert recorded["annotate/p0"]["code"] == units.annotate_code()
     edit(source / "annotate" / "boxes.py")
-    assert annotate_unit([a.path for a in attempts], warehouse, "p0", "run", "llara", new_attempt())[1].done == 1
+    assert annotate_unit([a.path for a in attempts], Attempt.new(Warehouse.at(warehouse)), "p0", "run", "llara")[1].done == 1
 
 
 def test_code_version_is_the_package_version_and_a_source_digest(source: Path) -> None:
@@ -132,18 +125,18 @@ def test_code_version_is_the_package_version_and_a_source_digest(source: Path) -
 
 def test_a_newer_warehouse_format_is_read_but_not_written(tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    commit(warehouse, new_attempt())
+    Attempt.new(Warehouse.at(warehouse)).commit()
     document = json.loads((warehouse / MANIFEST).read_text())
     assert document["format_version"] == FORMAT_VERSION
     document["format_version"] = FORMAT_VERSION + 1
     (warehouse / MANIFEST).write_text(json.dumps(document))
 
-    assert load_manifest(warehouse) == document["tables"]  # reads what it can
+    assert load_manifest(Warehouse.at(warehouse)) == document["tables"]  # reads what it can
     with pytest.raises(WarehouseFormatError) as refused:
-        with writer_lock(warehouse):
+        with writer_lock(Warehouse.at(warehouse)):
             pass
     message = str(refused.value)
     assert "\n" not in message and f"layout format {FORMAT_VERSION + 1}" in message and "upgrade llara-data" in message
     with pytest.raises(WarehouseFormatError):
-        commit(warehouse, new_attempt())
+        Attempt.new(Warehouse.at(warehouse)).commit()
     assert json.loads((warehouse / MANIFEST).read_text()) == document  # nothing was written

@@ -3,7 +3,11 @@
 The README's layer table is the one source of the layering; these tests parse it and hold
 the code to it, so a change to the structure is a change to that table. The rules:
 
-- Importing any `llara_data` module never imports Prefect (flows stay in `flows/`).
+- Importing any `llara_data` module never imports Prefect (flows stay in `flows/`), and
+  neither does importing the command line (`cli/`), which loads the flows only when a
+  command runs them.
+- Nothing in `llara_data` imports the flows or the command line, in any form: the library
+  sits below both.
 - No import cycle between the parts of the package (each `llara_data` sub-package or
   top-level module, and `flows/` as one part), counting the imports a module runs when it
   is imported: those at module level, including inside `try`/`if` blocks there. An import
@@ -33,6 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 LIBRARY = ROOT / "llara_data"
 FLOWS = ROOT / "flows"
 FLOWS_PACKAGE = "llara_data_flows"  # what `flows/` installs as
+CLI = ROOT / "cli"
+CLI_PACKAGE = "llara_data_cli"  # what `cli/` installs as
+ABOVE_THE_LIBRARY = {FLOWS_PACKAGE: FLOWS, CLI_PACKAGE: CLI}
 SECTION = "## Architecture"
 EVERYTHING_BELOW = "everything below"
 
@@ -81,25 +88,27 @@ def readme_layers() -> dict[str, Row]:
 
 
 def _module_name(path: Path) -> str:
-    if path.is_relative_to(FLOWS):
-        parts = [FLOWS_PACKAGE, *path.relative_to(FLOWS).with_suffix("").parts]
-    else:
-        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    for package, folder in ABOVE_THE_LIBRARY.items():
+        if path.is_relative_to(folder):
+            parts = [package, *path.relative_to(folder).with_suffix("").parts]
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
 def our_modules() -> dict[str, Path]:
-    """Every module of the library and of the flows, by dotted name."""
-    files = sorted(LIBRARY.rglob("*.py")) + sorted(FLOWS.rglob("*.py"))
+    """Every module of the library, of the flows and of the command line, by dotted name."""
+    files = sorted(LIBRARY.rglob("*.py")) + sorted(FLOWS.rglob("*.py")) + sorted(CLI.rglob("*.py"))
     return {_module_name(path): path for path in files}
 
 
 def part_of(module: str) -> str:
-    """The row a module belongs to: `flows/`, a sub-package (`sim/`) or a top-level module
-    (`episode.py`); the package's own `__init__` is `__init__.py`."""
+    """The row a module belongs to: `flows/` or `cli/` (each one part), a sub-package of the
+    library (`sim/`) or a top-level module (`episode.py`); the library's own `__init__` is
+    `__init__.py`."""
     parts = module.split(".")
-    if parts[0] == FLOWS_PACKAGE:
-        return "flows/"
+    for package, folder in ABOVE_THE_LIBRARY.items():
+        if parts[0] == package:
+            return f"{folder.name}/"
     if len(parts) == 1:
         return "__init__.py"
     return f"{parts[1]}/" if (LIBRARY / parts[1]).is_dir() else f"{parts[1]}.py"
@@ -132,7 +141,7 @@ def imports_of(module: str, path: Path, modules: dict[str, Path]) -> Iterator[Im
             else:
                 targets = []
             for target in dict.fromkeys(targets):
-                if target.split(".")[0] in ("llara_data", FLOWS_PACKAGE):
+                if target.split(".")[0] in ("llara_data", *ABOVE_THE_LIBRARY):
                     yield Import(module, target, lazy, type_only, node.lineno)
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 yield from visit(node.body, True, type_only)
@@ -159,13 +168,14 @@ def _where(imp: Import) -> str:
     return f"{imp.source}:{imp.line} {kind}imports {imp.target}"
 
 
-def test_importing_every_library_module_never_imports_prefect() -> None:
+@pytest.mark.parametrize("package", ["llara_data", CLI_PACKAGE])
+def test_importing_every_library_and_command_line_module_never_imports_prefect(package: str) -> None:
     """In a fresh interpreter, so that nothing another test imported counts."""
-    script = """
+    script = f"""
 import json, pkgutil, sys
-import llara_data
+import {package} as package
 failed = []
-names = [m.name for m in pkgutil.walk_packages(llara_data.__path__, "llara_data.", onerror=failed.append)]
+names = [m.name for m in pkgutil.walk_packages(package.__path__, "{package}.", onerror=failed.append)]
 for name in names:
     __import__(name)
 assert not failed, failed
@@ -175,8 +185,18 @@ print(json.dumps([names, sorted(m for m in sys.modules if m == "prefect" or m.st
     assert result.returncode == 0, result.stderr
     imported, prefect = json.loads(result.stdout.splitlines()[-1])
     # every module was reached (a folder without __init__.py would not be)
-    assert sorted(imported) == sorted(m for m in our_modules() if m.startswith("llara_data."))
-    assert prefect == [], f"importing the library loaded Prefect: {prefect}"
+    assert sorted(imported) == sorted(m for m in our_modules() if m.startswith(f"{package}."))
+    assert prefect == [], f"importing {package} loaded Prefect: {prefect}"
+
+
+def test_nothing_in_the_library_imports_the_flows_or_the_command_line() -> None:
+    """Lazy, type-only and module-level imports alike: the library is below both."""
+    upward = [
+        _where(imp)
+        for imp in all_imports()
+        if imp.source.split(".")[0] == "llara_data" and imp.target.split(".")[0] in ABOVE_THE_LIBRARY
+    ]
+    assert not upward, "the library imports what sits above it:\n" + "\n".join(upward)
 
 
 def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
@@ -240,9 +260,10 @@ def test_the_readme_lists_every_part_and_only_real_ones() -> None:
         assert not unknown, f"{row.part} may import {sorted(unknown)}, which the table does not list"
         upward = [p for p in row.may_import or () if rows[p].layer >= row.layer]
         assert not upward, f"{row.part} (layer {row.layer}) may import {upward}, not below it"
-    flows_owns = rows["flows/"].owns
-    missing = [p.stem for p in FLOWS.glob("*.py") if p.stem != "__init__" and f"`{p.stem}`" not in flows_owns]
-    assert not missing, f"the README's flows/ row does not describe {missing}"
+    for part, folder in (("flows/", FLOWS), ("cli/", CLI)):
+        owns = rows[part].owns
+        missing = [p.stem for p in folder.glob("*.py") if p.stem not in ("__init__", "__main__") and f"`{p.stem}`" not in owns]
+        assert not missing, f"the README's {part} row does not describe {missing}"
 
 
 def test_no_part_imports_one_above_it_or_one_its_row_does_not_name() -> None:

@@ -9,10 +9,11 @@ import pyarrow.compute as pc
 import pytest
 
 import llara_data_flows.pipeline as pipeline
+from llara_data import workers
 from llara_data.config import RunConfig
 from llara_data.stages import audit as audit_stage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
-from llara_data_flows import workers
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +48,11 @@ def test_the_audit_reads_the_same_rows_file_by_file(two_worker_run) -> None:
     assert len(ids) == 2
     wanted = pa.array(ids, pa.string())
     for name in ("conversations", "boxes", "actions"):
-        whole = read_table(config.warehouse, name)
+        whole = read_table(Warehouse.at(config.warehouse), name)
         expected = whole.filter(pc.is_in(whole["episode_id"], value_set=wanted))
         assert expected.num_rows and expected.num_rows < whole.num_rows, name
-        assert audit_stage._read_of(config.warehouse, name, None, episode_ids=ids).equals(expected), name
-    present = audit_stage._read_of(config.warehouse, "conversations", None, ["dataset"])
+        assert audit_stage._read_of(Warehouse.at(config.warehouse), name, episode_ids=ids).equals(expected), name
+    present = audit_stage._read_of(Warehouse.at(config.warehouse), "conversations", ["dataset"])
     assert present.column_names == ["dataset"]
-    assert set(present["dataset"].to_pylist()) == set(read_table(config.warehouse, "conversations")["dataset"].to_pylist())
+    every = read_table(Warehouse.at(config.warehouse), "conversations")["dataset"].to_pylist()
+    assert set(present["dataset"].to_pylist()) == set(every)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pyarrow as pa
 
 from llara_data.datasets.mixtures import CONFIGS, mixtures, table_index
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.tables import SCHEMAS
 
@@ -36,6 +37,6 @@ def test_mixtures_come_one_config_per_arrow_table_and_write_as_their_rows(tmp_pa
         if trajectory_only:
             assert all(int(s[-2:]) % 3 for s, d in zip(ids, datasets, strict=True) if d != "inbc")
     # the Arrow table is written as is: the same file as its rows make
-    (a,) = write_rows(tmp_path / "a", "mixtures", seen[-1], "mix")
-    (b,) = write_rows(tmp_path / "b", "mixtures", seen[-1].to_pylist(), "mix")
+    (a,) = write_rows(Warehouse.at(tmp_path / "a"), "mixtures", seen[-1], "mix")
+    (b,) = write_rows(Warehouse.at(tmp_path / "b"), "mixtures", seen[-1].to_pylist(), "mix")
     assert Path(a).read_bytes() == Path(b).read_bytes()

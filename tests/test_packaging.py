@@ -16,6 +16,7 @@ def test_every_package_of_the_tree_is_in_the_wheel_list() -> None:
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "llara_data").rglob("__init__.py")}
     found |= {"llara_data_flows"} if (ROOT / "flows" / "__init__.py").is_file() else set()
+    found |= {"llara_data_cli"} if (ROOT / "cli" / "__init__.py").is_file() else set()
     assert listed == found
 
 
@@ -43,7 +44,7 @@ def test_the_installed_wheel_runs_from_an_empty_directory_on_a_new_machine(tmp_p
     assert installed.returncode == 0, installed.stderr[-3000:]
     site = next((venv / "lib").glob("python3*/site-packages"))
     ours = {p.name for p in site.iterdir() if p.name.startswith(("llara", "flows", "schemas"))}
-    assert {"llara_data", "llara_data_flows"} <= ours and not ours & {"flows", "schemas"}
+    assert {"llara_data", "llara_data_cli", "llara_data_flows"} <= ours and not ours & {"cli", "flows", "schemas"}
     assert (site / "llara_data" / "schemas" / "templates" / "loc.json").is_file()
 
     empty = tmp_path / "empty"

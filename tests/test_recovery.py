@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from llara_data.warehouse.layout import MCAP_DIR
+from llara_data.warehouse.layout import MCAP_DIR, Warehouse
 from llara_data.warehouse.manifest import load_manifest, part_files, split_name
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.sql import query
@@ -30,11 +30,11 @@ def llara(*args: str) -> subprocess.CompletedProcess[str]:
 
 def _uncommitted(warehouse: Path) -> list[str]:
     """Part files of an attempt that the manifest does not list."""
-    current = {f for files in (load_manifest(warehouse) or {}).values() for f in files}
+    current = {f for files in (load_manifest(Warehouse.at(warehouse)) or {}).values() for f in files}
     return [
         p
         for name in SCHEMAS
-        for p in part_files(warehouse, name)
+        for p in part_files(Warehouse.at(warehouse), name)
         if split_name(p)[1] is not None and Path(p).relative_to(warehouse).as_posix() not in current
     ]
 
@@ -117,7 +117,7 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(
     tmp_path: Path, clean: Path, small: Path, stage: str
 ) -> None:
     killed = shutil.copytree(small, tmp_path / "killed")
-    before = query(killed, SNAPSHOT)
+    before = query(Warehouse.at(killed), SNAPSHOT)
     recorded = _mcaps(killed)
     reached = {
         "collect": lambda: _new_mcap(killed, recorded),
@@ -139,23 +139,23 @@ def test_sigkill_mid_run_keeps_the_old_state_and_the_rerun_matches_a_clean_run(
         time.sleep(0.1)
     assert workers and not _alive(workers), "the run's worker processes outlived it"
 
-    assert query(killed, SNAPSHOT) == before
-    assert read_table(killed, "episodes").num_rows == 2
+    assert query(Warehouse.at(killed), SNAPSHOT) == before
+    assert read_table(Warehouse.at(killed), "episodes").num_rows == 2
 
     assert llara(*bigger).returncode == 0
     assert not _uncommitted(killed)
     for name in ("episodes", "objects", "boxes", "actions", "conversations", "frames"):
-        a, b = read_table(killed, name), read_table(clean, name)
+        a, b = read_table(Warehouse.at(killed), name), read_table(Warehouse.at(clean), name)
         if "mcap_path" in a.column_names:
             a, b = a.drop_columns(["mcap_path"]), b.drop_columns(["mcap_path"])
         assert a.equals(b), name
-    assert query(killed, SNAPSHOT) == query(clean, SNAPSHOT)
-    assert query(killed, "SELECT status, count(*) FROM runs GROUP BY 1 ORDER BY 1")[1] == [("completed", 2)]
+    assert query(Warehouse.at(killed), SNAPSHOT) == query(Warehouse.at(clean), SNAPSHOT)
+    assert query(Warehouse.at(killed), "SELECT status, count(*) FROM runs GROUP BY 1 ORDER BY 1")[1] == [("completed", 2)]
 
 
 def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp_path: Path, small: Path) -> None:
     warehouse = shutil.copytree(small, tmp_path / "warehouse")
-    before = query(warehouse, SNAPSHOT)
+    before = query(Warehouse.at(warehouse), SNAPSHOT)
     recorded = _mcaps(warehouse)
 
     bigger = ["run", "--episodes-per-task", "20", "--audit", "0", "--warehouse", str(warehouse)]
@@ -176,7 +176,7 @@ def test_sigterm_mid_run_exits_143_keeps_the_old_state_and_leaves_no_process(tmp
     while _alive(below) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _alive(below), "processes of the stopped run (workers, Prefect's server) outlived it"
-    assert query(warehouse, SNAPSHOT) == before
-    assert read_table(warehouse, "episodes").num_rows == 2
+    assert query(Warehouse.at(warehouse), SNAPSHOT) == before
+    assert read_table(Warehouse.at(warehouse), "episodes").num_rows == 2
     assert llara(*bigger).returncode == 0
-    assert read_table(warehouse, "episodes").num_rows == 20
+    assert read_table(Warehouse.at(warehouse), "episodes").num_rows == 20

@@ -20,6 +20,7 @@ from fsspec.implementations.memory import MemoryFileSystem
 
 from llara_data import storage
 from llara_data.config import RunConfig
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import MANIFEST, writer_lock
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import RunFailed, run_pipeline
@@ -54,7 +55,7 @@ def leftovers(warehouse: Path) -> list[str]:
 
 
 def lock_is_free(warehouse: Path) -> bool:
-    with writer_lock(warehouse):  # this process does not hold it: it would raise WarehouseBusy if taken
+    with writer_lock(Warehouse.at(warehouse)):  # this process does not hold it: it would raise WarehouseBusy if taken
         return True
 
 
@@ -152,8 +153,8 @@ def test_a_failure_that_can_be_recorded_is_recorded_and_said(tmp_path: Path) -> 
     assert result.returncode == 1
     line = one_line(result)
     assert line.startswith("llara-data: run failed: template pool ") and line.endswith("the failure is recorded in runs")
-    assert [r["status"] for r in read_table(tmp_path / "wh", "runs").to_pylist()] == ["failed"]
-    assert read_table(tmp_path / "wh", "conversations").num_rows == 0
+    assert [r["status"] for r in read_table(Warehouse.at(tmp_path / "wh"), "runs").to_pylist()] == ["failed"]
+    assert read_table(Warehouse.at(tmp_path / "wh"), "conversations").num_rows == 0
 
 
 def processes_in_session(sid: int) -> list[int]:
@@ -197,7 +198,7 @@ def test_ctrl_c_stops_the_run_at_once_like_a_terminal_would(tmp_path: Path) -> N
 
 def test_a_busy_warehouse_is_refused_in_one_line_before_prefect_starts(tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
-    with writer_lock(warehouse):
+    with writer_lock(Warehouse.at(warehouse)):
         started = time.monotonic()
         result = llara("run", *SMALL, "--warehouse", str(warehouse), cwd=tmp_path)
         elapsed = time.monotonic() - started
@@ -206,7 +207,7 @@ def test_a_busy_warehouse_is_refused_in_one_line_before_prefect_starts(tmp_path:
     assert elapsed < 15  # no embedded server was started
 
     def release_soon() -> None:
-        with writer_lock(warehouse):
+        with writer_lock(Warehouse.at(warehouse)):
             time.sleep(3)
 
     holder = threading.Thread(target=release_soon)

@@ -55,7 +55,7 @@ def _documented_commands(readme: str) -> dict[str, set[str]]:
 def test_readme_documents_every_command_and_only_flags_it_has() -> None:
     """Every subcommand of the real parser is in the README's command list, with no
     command or flag the parser does not have."""
-    from llara_data.cli import build_parser
+    from llara_data_cli import build_parser
 
     parser = build_parser()
     (sub,) = [action for action in parser._actions if isinstance(action, argparse._SubParsersAction)]

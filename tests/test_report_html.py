@@ -11,12 +11,13 @@ from pathlib import Path
 import pytest
 
 from llara_data.annotate.rows import episode_rows
-from llara_data.cli import main
 from llara_data.stages.generate import generate_unit
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.report_html import CHARTS, PLOTLY_SCRIPT_ID, render_html
 from llara_data.warehouse.sql import query
 from llara_data.warehouse.views import publish_views
+from llara_data_cli import main
 from tests.conftest import make_episode
 
 DATASETS = ("inbc", "loc", "det", "spa", "temp")
@@ -25,10 +26,10 @@ DATASETS = ("inbc", "loc", "det", "spa", "temp")
 def _warehouse(root: Path, datasets: tuple[str, ...]) -> Path:
     for seed in (0, 1):
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
-            write_rows(root, name, rows, f"p{seed}")
+            write_rows(Warehouse.at(root), name, rows, f"p{seed}")
         for dataset in datasets:
-            generate_unit(dataset, root, {f"p{seed}": ""}, 0, "run", None)
-    publish_views(root)
+            generate_unit(dataset, Warehouse.at(root), {f"p{seed}": ""}, 0, "run", None)
+    publish_views(Warehouse.at(root))
     return root
 
 
@@ -39,7 +40,7 @@ def warehouse(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def page(warehouse: Path) -> str:
-    return render_html(warehouse)
+    return render_html(Warehouse.at(warehouse))
 
 
 class _Page(HTMLParser):
@@ -84,7 +85,7 @@ def _figure(page: str, key: str) -> tuple[list[dict], dict]:
 
 
 def _one(warehouse: Path, sql: str) -> int:
-    return query(warehouse, sql)[1][0][0]
+    return query(Warehouse.at(warehouse), sql)[1][0][0]
 
 
 def test_every_chart_is_on_the_page_with_its_data(page: str) -> None:
@@ -102,7 +103,7 @@ def test_the_numbers_are_the_warehouse_numbers(page: str, warehouse: Path) -> No
     assert {t["name"] for t in data} == {"visual_manipulation"}
     lengths, _ = _figure(page, "answer_lengths")
     per_dataset = {t["name"]: sum(t["y"]) for t in lengths}
-    assert per_dataset == dict(query(warehouse, "SELECT dataset, count(*) FROM conversations GROUP BY 1")[1])
+    assert per_dataset == dict(query(Warehouse.at(warehouse), "SELECT dataset, count(*) FROM conversations GROUP BY 1")[1])
     shapes, _ = _figure(page, "shapes")
     assert sum(sum(t["y"]) for t in shapes) == _one(warehouse, "SELECT count(*) FROM objects")
     boxes, _ = _figure(page, "box_sizes")
@@ -113,7 +114,7 @@ def test_the_numbers_are_the_warehouse_numbers(page: str, warehouse: Path) -> No
 
 
 def test_relation_words_are_counted_from_the_answers(page: str, warehouse: Path) -> None:
-    answers = [r[0] for r in query(warehouse, "SELECT gpt FROM conversations WHERE dataset = 'spa'")[1]]
+    answers = [r[0] for r in query(Warehouse.at(warehouse), "SELECT gpt FROM conversations WHERE dataset = 'spa'")[1]]
     expected = Counter(re.findall(r" is (left|right|horizontally containing) and ", " ".join(answers)))
     expected += Counter(re.findall(r" and (top|bottom|vertically containing) from ", " ".join(answers)))
     data, _ = _figure(page, "spatial_words")
@@ -139,7 +140,7 @@ def test_nothing_is_fetched_from_outside_the_file(page: str) -> None:
 
 
 def test_a_chart_without_data_says_so(tmp_path: Path) -> None:
-    page = render_html(_warehouse(tmp_path / "wh", ("loc",)))
+    page = render_html(Warehouse.at(_warehouse(tmp_path / "wh", ("loc",))))
     for key in ("spatial_words", "temporal_words"):
         section = page[page.index(f'<section id="{key}"') :]
         assert section[: section.index("</section>")].count("No data for this chart") == 1

@@ -21,6 +21,7 @@ import pytest
 from prefect_server import CLI, free_port, start, stop, wait_http
 
 from llara_data import storage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import LOCK, WarehouseBusy, break_lock, writer_lock
 
 MOTO = Path(sys.executable).with_name("moto_server")
@@ -136,6 +137,7 @@ def test_of_many_writers_at_once_exactly_one_takes_the_lock(s3: dict, bucket: st
     racer = """
 import sys, time
 from pathlib import Path
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import WarehouseBusy, writer_lock
 url, me, n, rounds, flags = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), Path(sys.argv[5])
 def wait_for(pattern, count):
@@ -146,7 +148,7 @@ for r in range(rounds):
     (flags / f"ready-{r}-{me}").touch()
     wait_for(f"go-{r}", 1)
     try:
-        with writer_lock(f"{url}/{r}"):
+        with writer_lock(Warehouse.at(f"{url}/{r}")):
             print("GOT", flush=True)
             (flags / f"tried-{r}-{me}").touch()
             wait_for(f"tried-{r}-*", n)  # hold it until every contender has tried
@@ -183,11 +185,11 @@ def test_a_stale_lock_names_its_owner_and_age_and_a_live_one_is_not_broken(s3: d
     dead = _dead_pid()
     _plant_lock(url, dead, minutes_ago=90)
     stale = rf"in use by pid {dead} on .* \(90 min ago; that process has exited\); .*--break-lock"
-    with pytest.raises(WarehouseBusy, match=stale), writer_lock(url):
+    with pytest.raises(WarehouseBusy, match=stale), writer_lock(Warehouse.at(url)):
         pass
-    assert f"pid {dead}" in (break_lock(url) or "") and not storage.exists(storage.join(url, LOCK))
-    assert break_lock(url) is None  # nothing left to break
-    with writer_lock(url):  # held by this live process: --break-lock refuses to take it away
+    assert f"pid {dead}" in (break_lock(Warehouse.at(url)) or "") and not storage.exists(storage.join(url, LOCK))
+    assert break_lock(Warehouse.at(url)) is None  # nothing left to break
+    with writer_lock(Warehouse.at(url)):  # held by this live process: --break-lock refuses to take it away
         lock = json.loads(storage.read_text(storage.join(url, LOCK)))
         assert lock["pid"] == os.getpid() and lock["host"] == socket.gethostname()
         refused = _cli(s3, "collect", "--episodes-per-task", "1", "--warehouse", url, "--break-lock")
@@ -207,11 +209,11 @@ def test_a_lock_released_between_a_refused_create_and_the_look_is_taken(bucket: 
     def create_then_broken(loc: str, data: bytes) -> bool:
         created = real(loc, data)
         if not created and not broken:
-            broken.append(break_lock(url))  # the other writer, just after our create failed
+            broken.append(break_lock(Warehouse.at(url)))  # the other writer, just after our create failed
         return created
 
     monkeypatch.setattr(storage, "create_exclusive", create_then_broken)
-    with writer_lock(url):
+    with writer_lock(Warehouse.at(url)):
         assert json.loads(storage.read_text(storage.join(url, LOCK)))["pid"] == os.getpid()
     assert len(broken) == 1 and "that process has exited" in broken[0]
     assert not storage.exists(storage.join(url, LOCK))
@@ -224,7 +226,7 @@ def test_a_filesystem_without_atomic_create_says_its_lock_is_check_then_write(
     assert storage.exclusive_create_is_atomic(url) and storage.exclusive_create_is_atomic("/a/local/path")
     monkeypatch.setattr(storage, "_ATOMIC_CREATE", set())  # as for gs:// or az://
     assert not storage.exclusive_create_is_atomic(url)
-    with caplog.at_level("WARNING", logger="llara_data.warehouse.manifest"), writer_lock(url):
+    with caplog.at_level("WARNING", logger="llara_data.warehouse.manifest"), writer_lock(Warehouse.at(url)):
         pass
     assert "check-then-write" in caplog.text and "may both proceed" in caplog.text
     assert storage.create_exclusive(url + "/x", b"1") and not storage.create_exclusive(url + "/x", b"2")

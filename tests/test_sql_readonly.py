@@ -14,7 +14,8 @@ import pytest
 
 from llara_data.annotate.rows import episode_rows
 from llara_data.warehouse import sql
-from llara_data.warehouse.manifest import commit
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.sql import SqlError, query, render, statement_text, stream, write_result
 from llara_data.warehouse.views import publish_views
@@ -28,11 +29,12 @@ ATTEMPT = "20990101T000000000000x1"
 def warehouse(tmp_path: Path) -> Path:
     """A committed two-episode warehouse (manifest, Parquet, llara.duckdb)."""
     root = tmp_path / "wh"
+    attempt = Attempt(Warehouse.at(root), ATTEMPT)
     for seed in (0, 1):
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
-            write_rows(root, name, rows, f"p{seed}", ATTEMPT)
-    commit(root, ATTEMPT)
-    publish_views(root)
+            write_rows(attempt, name, rows, f"p{seed}")
+    attempt.commit()
+    publish_views(Warehouse.at(root))
     return root
 
 
@@ -94,22 +96,22 @@ def test_every_writing_or_escaping_statement_is_refused(warehouse: Path, tmp_pat
     before_outside, before_wh = _files(outside), _files(warehouse)
     for statement in statements:
         with pytest.raises(SqlError) as refused:
-            query(warehouse, statement)
+            query(Warehouse.at(warehouse), statement)
         assert "\n" not in str(refused.value), statement
     assert _files(outside) == before_outside and _files(warehouse) == before_wh
-    assert query(warehouse, "SELECT count(*) FROM episodes")[1] == [(2,)]  # views untouched
+    assert query(Warehouse.at(warehouse), "SELECT count(*) FROM episodes")[1] == [(2,)]  # views untouched
 
 
 def test_the_configuration_cannot_be_unlocked_by_a_select(warehouse: Path) -> None:
     setting = "SELECT current_setting('enable_external_access'), current_setting('lock_configuration')"
-    assert query(warehouse, setting)[1] == [(False, True)]
+    assert query(Warehouse.at(warehouse), setting)[1] == [(False, True)]
 
 
 def test_selects_may_read_the_warehouses_own_files(warehouse: Path) -> None:
     direct = f"SELECT count(*) FROM read_parquet('{warehouse}/episodes/**/*.parquet')"
-    assert query(warehouse, direct)[1] == [(2,)]
-    assert query(warehouse, "WITH e AS (SELECT * FROM episodes) FROM e SELECT count(*)")[1] == [(2,)]
-    assert query(warehouse, "DESCRIBE episodes")[0][0] == "column_name"  # DESCRIBE parses as a SELECT
+    assert query(Warehouse.at(warehouse), direct)[1] == [(2,)]
+    assert query(Warehouse.at(warehouse), "WITH e AS (SELECT * FROM episodes) FROM e SELECT count(*)")[1] == [(2,)]
+    assert query(Warehouse.at(warehouse), "DESCRIBE episodes")[0][0] == "column_name"  # DESCRIBE parses as a SELECT
 
 
 def test_the_console_refuses_explain_analyze_copy_in_one_line(warehouse: Path, tmp_path: Path) -> None:
@@ -122,18 +124,18 @@ def test_the_console_refuses_explain_analyze_copy_in_one_line(warehouse: Path, t
 
 def test_a_copied_warehouse_answers_the_same_sql_at_once(warehouse: Path, tmp_path: Path) -> None:
     statement = "SELECT e.episode_id, count(*) FROM episodes e JOIN boxes b USING (episode_id) GROUP BY 1 ORDER BY 1"
-    expected = query(warehouse, statement)
+    expected = query(Warehouse.at(warehouse), statement)
     copy = tmp_path / "elsewhere" / "copied"
     shutil.copytree(warehouse, copy)
     shutil.rmtree(warehouse)  # its llara.duckdb names files that are gone now
-    assert query(copy, statement) == expected
+    assert query(Warehouse.at(copy), statement) == expected
     result = llara("sql", statement, "--warehouse", str(copy), "--format", "csv", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert result.stdout.splitlines()[1:] == [f"{a},{b}" for a, b in expected[1]]
 
 
 def test_results_come_in_batches(warehouse: Path) -> None:
-    with stream(warehouse, "SELECT range AS i FROM range(10)", batch_rows=3) as (columns, batches):
+    with stream(Warehouse.at(warehouse), "SELECT range AS i FROM range(10)", batch_rows=3) as (columns, batches):
         sizes = [len(b) for b in batches]
     assert columns == ["i"] and sizes == [3, 3, 3, 1]
 
@@ -174,7 +176,7 @@ def test_the_connection_itself_cannot_write_or_unlock(warehouse: Path, tmp_path:
     """The file boundary holds even for a statement the type check never saw."""
     import duckdb
 
-    con = sql.connect(warehouse)
+    con = sql.connect(Warehouse.at(warehouse))
     try:
         for statement in (
             f"COPY (SELECT 1 AS a) TO '{tmp_path}/boundary.csv'",

@@ -17,16 +17,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from llara_data import storage
-from llara_data.warehouse.layout import check_writable, mcap_path
-from llara_data.warehouse.manifest import (
-    WarehouseBusy,
-    break_lock,
-    commit,
-    current_files,
-    load_manifest,
-    new_attempt,
-    writer_lock,
-)
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import WarehouseBusy, break_lock, current_files, load_manifest, writer_lock
 from llara_data.warehouse.parquet import read_table, write_rows
 from llara_data.warehouse.sql import SqlError, query
 from llara_data.warehouse.views import publish_views
@@ -99,48 +92,50 @@ def test_parquet_reads_through_the_filesystem(url: str) -> None:
 
 
 def test_a_warehouse_at_a_url_commits_atomically_and_answers_sql(url: str) -> None:
-    check_writable(url)
-    assert storage.find(storage.location(url)) == []  # the probe is gone
-    write_rows(url, "runs", [_run_row("first")], "first")
-    attempt = new_attempt()
-    write_rows(url, "runs", [_run_row("second")], "second", attempt)
-    assert read_table(url, "runs").column("run_id").to_pylist() == ["first"]  # not committed yet
-    assert load_manifest(url) is None
-    commit(url, attempt)
-    assert sorted(read_table(url, "runs").column("run_id").to_pylist()) == ["first", "second"]
-    assert all(f.startswith("memory://") for f in current_files(url, "runs"))
-    database = publish_views(url)
-    assert database == storage.join(storage.location(url), "llara.duckdb") and storage.is_file(database)
-    assert query(url, "SELECT run_id FROM runs ORDER BY 1")[1] == [("first",), ("second",)]
-    assert query(url, "SELECT count(*) FROM episodes")[1] == [(0,)]  # every table has its view
+    warehouse = Warehouse.at(url)
+    warehouse.check_writable()
+    assert storage.find(warehouse.root) == []  # the probe is gone
+    write_rows(warehouse, "runs", [_run_row("first")], "first")
+    attempt = Attempt.new(warehouse)
+    write_rows(attempt, "runs", [_run_row("second")], "second")
+    assert read_table(warehouse, "runs").column("run_id").to_pylist() == ["first"]  # not committed yet
+    assert load_manifest(warehouse) is None
+    attempt.commit()
+    assert sorted(read_table(warehouse, "runs").column("run_id").to_pylist()) == ["first", "second"]
+    assert all(f.startswith("memory://") for f in current_files(warehouse, "runs"))
+    database = publish_views(warehouse)
+    assert database == warehouse.path("llara.duckdb") and storage.is_file(database)
+    assert query(warehouse, "SELECT run_id FROM runs ORDER BY 1")[1] == [("first",), ("second",)]
+    assert query(warehouse, "SELECT count(*) FROM episodes")[1] == [(0,)]  # every table has its view
     with pytest.raises(SqlError, match="read-only"):
-        query(url, "DROP VIEW runs")
+        query(warehouse, "DROP VIEW runs")
 
 
 def test_sql_on_an_empty_url_says_to_run_first(url: str) -> None:
     with pytest.raises(SqlError, match="run `llara-data run` first"):
-        query(url, "SELECT 1")
+        query(Warehouse.at(url), "SELECT 1")
 
 
 def test_the_writer_lock_at_a_url_is_an_object_naming_its_holder(url: str) -> None:
     lock = storage.join(storage.location(url), ".writer.lock")
-    with writer_lock(url):
+    with writer_lock(Warehouse.at(url)):
         assert json.loads(storage.read_text(lock))["pid"] == os.getpid()
     assert not storage.exists(lock)
     # Another machine's run holds it (memory:// is one process's, so its lock is planted).
     other = {"host": "elsewhere", "pid": 1, "since": "2026-01-01T00:00:00Z", "token": "theirs"}
     storage.write_bytes(lock, json.dumps(other).encode())
     with pytest.raises(WarehouseBusy, match=r"in use by pid 1 on elsewhere since 2026-01-01T00:00:00Z .*--break-lock"):
-        with writer_lock(url):
+        with writer_lock(Warehouse.at(url)):
             pass
-    assert (break_lock(url) or "").startswith("pid 1 on elsewhere since 2026-01-01T00:00:00Z (") and not storage.exists(lock)
-    with writer_lock(url):  # broken: the next run takes it
+    broken = break_lock(Warehouse.at(url)) or ""
+    assert broken.startswith("pid 1 on elsewhere since 2026-01-01T00:00:00Z (") and not storage.exists(lock)
+    with writer_lock(Warehouse.at(url)):  # broken: the next run takes it
         pass
 
 
 def test_layout_locations_follow_the_warehouse(url: str, tmp_path: Path) -> None:
-    assert mcap_path(url, "rotate", "e1") == storage.location(url) + "/mcap/rotate/e1.mcap"
-    assert mcap_path(tmp_path, "rotate", "e1") == str(tmp_path / "mcap" / "rotate" / "e1.mcap")
+    assert Warehouse.at(url).mcap_path("rotate", "e1") == storage.location(url) + "/mcap/rotate/e1.mcap"
+    assert Warehouse.at(tmp_path).mcap_path("rotate", "e1") == str(tmp_path / "mcap" / "rotate" / "e1.mcap")
 
 
 def test_a_file_of_an_older_schema_reads_with_the_missing_columns_null(tmp_path: Path) -> None:

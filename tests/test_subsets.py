@@ -16,7 +16,8 @@ from llara_data.datasets import registry, subsets
 from llara_data.datasets.subsets import quotas, select_episodes
 from llara_data.stages.generate import generate_unit
 from llara_data.stages.units import Work
-from llara_data.warehouse.manifest import commit, new_attempt
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table, write_rows
 from tests.conftest import make_episode
 
@@ -39,16 +40,16 @@ def warehouse(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
                 for name, rows in episode_rows(episode, f"{task}-{seed}", f"{task}-{seed}.mcap").items():
                     tables.setdefault(name, []).extend(rows)
         for name, rows in tables.items():
-            write_rows(tmp_path, name, rows, part)
+            write_rows(Warehouse.at(tmp_path), name, rows, part)
     return tmp_path
 
 
 def _run(warehouse: Path, subset: str | None) -> tuple[Work, dict[str, int]]:
     """inbc over both shards, committed; the work and the samples per episode."""
-    attempt = new_attempt()
-    _, work = generate_unit("inbc", warehouse, KEYS, 0, "run", None, attempt, subset)
-    commit(warehouse, attempt, units=work.units)
-    return work, dict(Counter(read_table(warehouse, "conversations")["episode_id"].to_pylist()))
+    attempt = Attempt.new(Warehouse.at(warehouse))
+    _, work = generate_unit("inbc", attempt, KEYS, 0, "run", subset=subset)
+    attempt.commit(units=work.units)
+    return work, dict(Counter(read_table(Warehouse.at(warehouse), "conversations")["episode_id"].to_pylist()))
 
 
 def test_a_subset_generates_from_its_episodes_only_with_the_quotas(warehouse: Path) -> None:
@@ -74,7 +75,7 @@ def test_a_subset_generates_from_its_episodes_only_with_the_quotas(warehouse: Pa
 
 def test_the_subset_setting_is_checked_and_decides_the_run_id() -> None:
     tasks, datasets = {"visual_manipulation": ("L1",)}, list(registry.GENERATORS)
-    assert validate(RunConfig(subset="8k"), tasks, datasets).subset == "8k"
+    assert validate(RunConfig(subset="8k"), tasks, datasets).subset == "8k"  # the schema knows the subsets
     with pytest.raises(ConfigError, match=r"^unknown subset '5k'; use one of 0\.8k, 8k, 80k$"):
-        validate(RunConfig(subset="5k"), tasks, datasets)
+        RunConfig.from_settings({"subset": "5k"})
     assert len({RunConfig().run_id, RunConfig(subset="8k").run_id, RunConfig(subset="80k").run_id}) == 3

@@ -10,14 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from llara_data.config import SHARD_SIZE, RunConfig
+from llara_data.config import RunConfig
 from llara_data.episode import VIEWS, Episode
 from llara_data.sim import rendering
 from llara_data.sim.cameras import CAMERAS
 from llara_data.sim.prompt_assets import Studio
 from llara_data.sim.workspace import TABLE_CENTRE
 from llara_data.sim.world import World
-from llara_data.stages.collect import Attempt, Collection
+from llara_data.stages.waves import SHARD_SIZE, Collection, Tried
+from llara_data.warehouse.layout import Warehouse
 
 
 def _reference(world: World, view: str) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +73,7 @@ def test_settled_shards_are_the_final_ones_whatever_order_attempts_arrive_in() -
         solved = {s: rng.random() < 0.8 for s in range(start, start + 4 * n + 16)}
         collection, settled = Collection.start(config), {}
         while wave := collection.next_wave():
-            arrivals = [Attempt("t", seed, f"{seed}.mcap", solved[seed], True) for shard in wave for seed in shard.seeds]
+            arrivals = [Tried("t", seed, f"{seed}.mcap", solved[seed], True) for shard in wave for seed in shard.seeds]
             rng.shuffle(arrivals)
             step = rng.randint(1, 70)
             for i in range(0, len(arrivals), step):
@@ -105,7 +106,6 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     from llara_data.ids import episode_id
     from llara_data.stages import collect as collect_stage
     from llara_data.stages.annotate import TABLES, annotate_shard
-    from llara_data.warehouse.layout import mcap_path
     from llara_data.warehouse.parquet import read_table
     from llara_data_flows.pipeline import run_pipeline
 
@@ -121,17 +121,17 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     config = RunConfig(tasks=tasks, episodes_per_task=3, datasets=(), audit_episodes=0, warehouse=str(warehouse), workers=1)
     summary = run_pipeline(config)
     assert (summary.episodes, summary.simulated, summary.annotated) == (7, 7, 2)
-    episodes = read_table(warehouse, "episodes").to_pylist()
+    episodes = read_table(Warehouse.at(warehouse), "episodes").to_pylist()
     assert sorted((e["task"], e["seed"], e["success"]) for e in episodes) == [
         *(("rotate", seed, seed != 1) for seed in range(4)),
         *(("visual_manipulation", seed, True) for seed in range(3)),
     ]
     for task in tasks:
         paths = sorted(str(p) for p in (warehouse / "mcap" / task).glob("*.mcap"))
-        annotate_shard(paths, again, f"{task}-L1-000000", summary.run_id)
+        annotate_shard(paths, Warehouse.at(again), f"{task}-L1-000000", summary.run_id)
 
     def rows(root: Path, table: str) -> list[dict]:
-        kept = [{k: v for k, v in r.items() if k != "mcap_path"} for r in read_table(root, table).to_pylist()]
+        kept = [{k: v for k, v in r.items() if k != "mcap_path"} for r in read_table(Warehouse.at(root), table).to_pylist()]
         return sorted(kept, key=repr)
 
     for table in TABLES:
@@ -140,7 +140,7 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     # Again with seed 3's file gone: only the second wave simulates, and its early annotation
     # (seed 3 alone) is discarded, since the shard's files are as committed and its
     # annotation is kept; left in the attempt, it would have replaced the whole shard's rows.
-    Path(mcap_path(str(warehouse), "rotate", episode_id("sim", "rotate", "L1", 3))).unlink()
+    Path(Warehouse.at(warehouse).mcap_path("rotate", episode_id("sim", "rotate", "L1", 3))).unlink()
     rerun = run_pipeline(config)
     assert (rerun.simulated, rerun.annotated, rerun.skipped) == (1, 0, 2)
     for table in TABLES:

@@ -30,7 +30,7 @@ from llara_data.stages.audit import audit_warehouse
 from llara_data.stages.generate import generate_unit
 from llara_data.text.describe import Describer
 from llara_data.text.templates import DEFAULT_DIR, Templates
-from llara_data.warehouse.layout import mcap_path
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.views import publish_views
 from tests.conftest import make_episode
@@ -85,7 +85,8 @@ def test_a_dataset_registered_from_a_test_runs_through_generate_check_export_and
     (templates / f"{TOY}.json").write_text(json.dumps(POOL))
     wh = tmp_path / "wh"
     eid = episode_id("sim", "visual_manipulation", "L1", 0)
-    annotate_shard([write_episode(make_episode(0), mcap_path(wh, "visual_manipulation", eid))], wh, "p0", "run")
+    warehouse = Warehouse.at(wh)
+    annotate_shard([write_episode(make_episode(0), warehouse.mcap_path("visual_manipulation", eid))], warehouse, "p0", "run")
 
     # the registry and what reads it: config's validation, the help, the audit's order
     assert registry.generator(TOY) is generate_toy and TOY in registry.GENERATORS
@@ -93,26 +94,26 @@ def test_a_dataset_registered_from_a_test_runs_through_generate_check_export_and
     assert any(line.split() == [TOY, *SPEC.summary.split()] for line in registry.help_lines())
     assert registry.audit_order()[-1] == TOY and TOY not in DEFAULT_DATASETS + registry.import_defaults("vima")
 
-    samples, work = generate_unit(TOY, wh, {"p0": ""}, 0, "run", str(templates))
-    (ep,) = load_episodes(wh, "p0")
+    samples, work = generate_unit(TOY, Warehouse.at(wh), {"p0": ""}, 0, "run", str(templates))
+    (ep,) = load_episodes(Warehouse.at(wh), "p0")
     assert samples == len(ep.image_frames()) == 5 and work.done == 1 and work.units[f"generate/{TOY}/p0"]["pools"] == [TOY]
-    rows = read_table(wh, "conversations").to_pylist()
+    rows = read_table(Warehouse.at(wh), "conversations").to_pylist()
     assert {r["dataset"] for r in rows} == {TOY}
     assert sorted((r["frame"], r["gpt"]) for r in rows) == sorted((f, _answer(len(ep.boxes_in(f)))) for f in ep.image_frames())
     assert {r["human"].split("\n")[1] for r in rows} <= set(POOL["templates"])
 
-    assert check_warehouse(wh) == []
+    assert check_warehouse(Warehouse.at(wh)) == []
     wrong = {**rows[0], "gpt": _answer(9)}
-    (mismatch,) = check_rows([wrong], load_episodes(wh, "p0"))
+    (mismatch,) = check_rows([wrong], load_episodes(Warehouse.at(wh), "p0"))
     assert mismatch.dataset == TOY and "boxes say" in mismatch.problem  # the toy's own checker ran
 
-    publish_views(wh)
-    summary = export_llava(wh, TOY, tmp_path / "llava")
+    publish_views(Warehouse.at(wh))
+    summary = export_llava(Warehouse.at(wh), TOY, tmp_path / "llava")
     records = json.loads((tmp_path / "llava" / "llava.json").read_text())
     assert summary.samples == len(records) == samples
     assert {r["conversations"][1]["value"] for r in records} == {r["gpt"] for r in rows}
 
-    audit = audit_warehouse(wh, episode_ids=[eid], datasets=[TOY], out=tmp_path / "toy.rrd")
+    audit = audit_warehouse(Warehouse.at(wh), episode_ids=[eid], datasets=[TOY], out=tmp_path / "toy.rrd")
     assert audit.samples == {TOY: samples} and audit.datasets == [TOY]
     assert f"/{episode_root(eid)}/conversations/{TOY}" in set(RrdReader(audit.path).store().schema().entity_paths())
 

@@ -11,6 +11,8 @@ import pytest
 
 from llara_data.annotate.rows import episode_rows
 from llara_data.warehouse import parquet
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table, write_rows
 from llara_data.warehouse.sql import SqlError, query, render
 from llara_data.warehouse.tables import SCHEMAS
@@ -22,22 +24,22 @@ from tests.conftest import make_episode
 def warehouse(tmp_path: Path) -> Path:
     for seed in (0, 1):
         for name, rows in episode_rows(make_episode(seed), f"ep{seed}", f"ep{seed}.mcap").items():
-            write_rows(tmp_path, name, rows, f"p{seed}")
-    publish_views(tmp_path)
+            write_rows(Warehouse.at(tmp_path), name, rows, f"p{seed}")
+    publish_views(Warehouse.at(tmp_path))
     return tmp_path
 
 
 def test_every_table_has_a_view_even_when_empty(warehouse: Path) -> None:
     for name in SCHEMAS:
-        columns, _ = query(warehouse, f"SELECT * FROM {name} LIMIT 0")
+        columns, _ = query(Warehouse.at(warehouse), f"SELECT * FROM {name} LIMIT 0")
         assert set(SCHEMAS[name].names) <= set(columns)
-    assert query(warehouse, "SELECT count(*) FROM rejects")[1] == [(0,)]
-    assert query(warehouse, "SELECT count(*) FROM episodes")[1] == [(2,)]
+    assert query(Warehouse.at(warehouse), "SELECT count(*) FROM rejects")[1] == [(0,)]
+    assert query(Warehouse.at(warehouse), "SELECT count(*) FROM episodes")[1] == [(2,)]
 
 
 def test_views_work_from_another_directory(warehouse: Path, tmp_path_factory, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path_factory.mktemp("elsewhere"))
-    assert query(warehouse, "SELECT count(DISTINCT task) FROM episodes")[1] == [(1,)]
+    assert query(Warehouse.at(warehouse), "SELECT count(DISTINCT task) FROM episodes")[1] == [(1,)]
 
 
 def test_partitioned_tables_are_hive_directories_with_columns_kept(warehouse: Path) -> None:
@@ -48,20 +50,20 @@ def test_partitioned_tables_are_hive_directories_with_columns_kept(warehouse: Pa
 
 def test_rewriting_a_part_replaces_it(warehouse: Path) -> None:
     rows = episode_rows(make_episode(0), "ep0", "ep0.mcap")["episodes"]
-    write_rows(warehouse, "episodes", rows, "p0")
-    assert read_table(warehouse, "episodes").num_rows == 2
+    write_rows(Warehouse.at(warehouse), "episodes", rows, "p0")
+    assert read_table(Warehouse.at(warehouse), "episodes").num_rows == 2
 
 
 def test_a_failed_write_leaves_the_previous_file(warehouse: Path, monkeypatch) -> None:
-    before = read_table(warehouse, "boxes", "p0")
+    before = read_table(Warehouse.at(warehouse), "boxes", "p0")
 
     def boom(*args, **kwargs):
         raise OSError("disk full")
 
     monkeypatch.setattr(parquet.pq, "write_table", boom)
     with pytest.raises(OSError):
-        write_rows(warehouse, "boxes", before.to_pylist()[:1], "p0")
-    assert read_table(warehouse, "boxes", "p0").equals(before)
+        write_rows(Warehouse.at(warehouse), "boxes", before.to_pylist()[:1], "p0")
+    assert read_table(Warehouse.at(warehouse), "boxes", "p0").equals(before)
     assert not [p for p in warehouse.rglob("*") if p.name.endswith(".tmp")]
 
 
@@ -71,16 +73,16 @@ def test_a_failed_write_leaves_the_previous_file(warehouse: Path, monkeypatch) -
 )
 def test_writing_statements_are_refused(warehouse: Path, statement: str) -> None:
     with pytest.raises(SqlError, match="read-only"):
-        query(warehouse, statement)
+        query(Warehouse.at(warehouse), statement)
     assert not (warehouse / "out.csv").exists()
 
 
 def test_bad_sql_and_missing_warehouse_give_one_line_errors(warehouse: Path, tmp_path_factory) -> None:
     with pytest.raises(SqlError) as exc:
-        query(warehouse, "SELECT * FROM nowhere")
+        query(Warehouse.at(warehouse), "SELECT * FROM nowhere")
     assert "\n" not in str(exc.value)
     with pytest.raises(SqlError, match="no warehouse"):
-        query(tmp_path_factory.mktemp("empty"), "SELECT 1")
+        query(Warehouse.at(tmp_path_factory.mktemp("empty")), "SELECT 1")
 
 
 def test_render_formats() -> None:
@@ -91,35 +93,35 @@ def test_render_formats() -> None:
 
 
 def test_an_uncommitted_attempt_is_invisible_and_cleared_by_the_next_commit(warehouse: Path) -> None:
-    from llara_data.warehouse.manifest import commit, part_files
+    from llara_data.warehouse.manifest import part_files
 
-    before = {name: read_table(warehouse, name) for name in SCHEMAS}
-    views_before = query(warehouse, "SELECT episode_id, frame, view, object_id FROM boxes ORDER BY ALL")
+    before = {name: read_table(Warehouse.at(warehouse), name) for name in SCHEMAS}
+    views_before = query(Warehouse.at(warehouse), "SELECT episode_id, frame, view, object_id FROM boxes ORDER BY ALL")
     killed = "20990101T000000000000x1"
     rows = episode_rows(make_episode(7), "ep7", "ep7.mcap")
     for name, table_rows in rows.items():
-        write_rows(warehouse, name, table_rows, "p0", killed)  # would supersede p0, had it committed
-    assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
-    assert query(warehouse, "SELECT episode_id, frame, view, object_id FROM boxes ORDER BY ALL") == views_before
+        write_rows(Attempt(Warehouse.at(warehouse), killed), name, table_rows, "p0")  # would supersede p0, had it committed
+    assert all(read_table(Warehouse.at(warehouse), name).equals(table) for name, table in before.items())
+    assert query(Warehouse.at(warehouse), "SELECT episode_id, frame, view, object_id FROM boxes ORDER BY ALL") == views_before
 
-    commit(warehouse, "20990101T000000000001x2")  # the next run commits nothing of its own
-    publish_views(warehouse)
-    assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
-    assert not [p for name in SCHEMAS for p in part_files(warehouse, name) if killed in Path(p).name]
+    Attempt(Warehouse.at(warehouse), "20990101T000000000001x2").commit()  # the next run commits nothing of its own
+    publish_views(Warehouse.at(warehouse))
+    assert all(read_table(Warehouse.at(warehouse), name).equals(table) for name, table in before.items())
+    assert not [p for name in SCHEMAS for p in part_files(Warehouse.at(warehouse), name) if killed in Path(p).name]
 
 
 def test_a_commit_supersedes_a_shard_and_removes_the_old_file(warehouse: Path) -> None:
-    from llara_data.warehouse.manifest import commit, part_files
+    from llara_data.warehouse.manifest import part_files
 
-    attempt = "20990101T000000000000x1"
+    attempt = Attempt(Warehouse.at(warehouse), "20990101T000000000000x1")
     rows = episode_rows(make_episode(7), "ep7", "ep7.mcap")
     for name, table_rows in rows.items():
-        write_rows(warehouse, name, table_rows, "p0", attempt)
-    commit(warehouse, attempt)
-    publish_views(warehouse)
-    assert sorted(query(warehouse, "SELECT episode_id FROM episodes ORDER BY 1")[1]) == [("ep1",), ("ep7",)]
-    names = sorted(Path(p).name for p in part_files(warehouse, "episodes"))
-    assert names == [f"part-p0.{attempt}.parquet", "part-p1.parquet"]
+        write_rows(attempt, name, table_rows, "p0")
+    attempt.commit()
+    publish_views(Warehouse.at(warehouse))
+    assert sorted(query(Warehouse.at(warehouse), "SELECT episode_id FROM episodes ORDER BY 1")[1]) == [("ep1",), ("ep7",)]
+    names = sorted(Path(p).name for p in part_files(Warehouse.at(warehouse), "episodes"))
+    assert names == [f"part-p0.{attempt.name}.parquet", "part-p1.parquet"]
 
 
 def test_one_writer_at_a_time(tmp_path: Path) -> None:
@@ -128,12 +130,13 @@ def test_one_writer_at_a_time(tmp_path: Path) -> None:
     from llara_data.warehouse.manifest import writer_lock
 
     other = (
-        "import sys; from llara_data.warehouse.manifest import WarehouseBusy, writer_lock\n"
-        "try:\n    ctx = writer_lock(sys.argv[1]); ctx.__enter__(); print('got it')\n"
+        "import sys; from llara_data.warehouse.layout import Warehouse\n"
+        "from llara_data.warehouse.manifest import WarehouseBusy, writer_lock\n"
+        "try:\n    ctx = writer_lock(Warehouse.at(sys.argv[1])); ctx.__enter__(); print('got it')\n"
         "except WarehouseBusy as exc: print(exc)"
     )
-    with writer_lock(tmp_path):
-        with writer_lock(tmp_path):  # re-entrant within the holder
+    with writer_lock(Warehouse.at(tmp_path)):
+        with writer_lock(Warehouse.at(tmp_path)):  # re-entrant within the holder
             pass
         refused = subprocess.run([sys.executable, "-c", other, str(tmp_path)], capture_output=True, text=True)
         assert "in use by another run" in refused.stdout, refused.stdout + refused.stderr

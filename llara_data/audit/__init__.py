@@ -1,6 +1,6 @@
 """Rerun audit of sampled episodes: images, segmentation, boxes, actions and conversations.
 
-The names below load `rerun` on first use, not on import, so that `llara_data.cli.audit`
+The names below load `rerun` on first use, not on import, so that `llara_data_cli.audit`
 (imported whenever the `llara-data` parser is built) stays cheap.
 """
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pyarrow as pa
 
@@ -25,7 +25,10 @@ from llara_data.datasets.dinbc_l import DEFAULT_DESCRIBER
 from llara_data.datasets.inputs import EpisodeTables, Row, load_episodes
 from llara_data.text.describe import Describer
 from llara_data.text.parse import ParseError
-from llara_data.warehouse.manifest import files_as_of, split_name
+from llara_data.warehouse.manifest import split_name
+
+if TYPE_CHECKING:
+    from llara_data.warehouse.attempt import Tables
 
 
 @dataclass(frozen=True)
@@ -61,19 +64,17 @@ def check_rows(
             yield Mismatch(row["sample_id"], row["dataset"], row["episode_id"], row["frame"], problem)
 
 
-def check_warehouse(
-    warehouse: str | Path, attempt: str | None = None, describer: Describer = DEFAULT_DESCRIBER
-) -> list[Mismatch]:
+def check_warehouse(of: Tables, describer: Describer = DEFAULT_DESCRIBER) -> list[Mismatch]:
     """Every mismatch between the stored conversations and the boxes and actions tables
-    (the current files, or with `attempt` that run attempt's); empty when all agree.
-    `describer` must be the one the run used for dinbc_l's descriptions."""
-    files = files_as_of(warehouse, "conversations", attempt)
+    (as committed, or as of a run's attempt); empty when all agree. `describer` must be the
+    one the run used for dinbc_l's descriptions."""
+    files = of.files_as_of("conversations")
     by_shard: dict[str, list[str]] = defaultdict(list)
     for f in files:
         by_shard[registry.shard_of(split_name(f)[0])].append(f)
     mismatches: list[Mismatch] = []
     for shard, shard_files in sorted(by_shard.items()):
-        episodes = load_episodes(warehouse, shard, attempt)
+        episodes = load_episodes(of, shard)
         rows = pa.concat_tables([storage.read_parquet(f, partitioning=None) for f in shard_files], promote_options="default")
         mismatches.extend(check_rows(rows.to_pylist(), episodes, describer))
     return mismatches

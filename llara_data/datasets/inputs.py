@@ -13,16 +13,18 @@ from __future__ import annotations
 
 from collections import defaultdict
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.compute as pc
 
 from llara_data import storage
-from llara_data.warehouse.manifest import files_as_of, split_name
+from llara_data.warehouse.manifest import split_name
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.tables import SCHEMAS
+
+if TYPE_CHECKING:
+    from llara_data.warehouse.attempt import Tables
 
 Row = dict[str, Any]
 INPUT_TABLES = ("episodes", "objects", "prompt_assets", "boxes", "actions")
@@ -85,10 +87,10 @@ def group_episodes(tables: dict[str, list[Row]]) -> list[EpisodeTables]:
     return out
 
 
-def load_episodes(warehouse: str | Path, part: str | None = None, attempt: str | None = None) -> list[EpisodeTables]:
-    """The episodes (all, or one part's) in episode-id order, with their rows; with
-    `attempt`, those a running attempt wrote and has not committed yet."""
-    tables = {name: read_table(warehouse, name, part, attempt) for name in INPUT_TABLES}
+def load_episodes(of: Tables, part: str | None = None) -> list[EpisodeTables]:
+    """The episodes (all, or one part's) in episode-id order, with their rows, as committed
+    or as of a running attempt."""
+    tables = {name: read_table(of, name, part) for name in INPUT_TABLES}
     return group_episodes({name: _rows(name, table) for name, table in tables.items()})
 
 
@@ -101,12 +103,12 @@ def _rows(name: str, table: pa.Table) -> list[Row]:
 
 class ShardReader:
     """One shard's episodes at a time, for a pass over many shards: each table's files
-    are listed once (current files, or one attempt's), not once per shard."""
+    are listed once (as committed, or as of an attempt), not once per shard."""
 
-    def __init__(self, warehouse: str | Path, attempt: str | None = None) -> None:
+    def __init__(self, of: Tables) -> None:
         self.files: dict[str, dict[str, list[str]]] = {}
         for name in INPUT_TABLES:
-            files = files_as_of(warehouse, name, attempt)
+            files = of.files_as_of(name)
             by_shard: dict[str, list[str]] = defaultdict(list)
             for f in files:
                 by_shard[split_name(f)[0]].append(f)

@@ -17,7 +17,7 @@ time, and of an auxiliary dataset only the prefix some mixture can use.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pyarrow as pa
@@ -27,9 +27,11 @@ from llara_data import storage
 from llara_data.datasets import registry
 from llara_data.datasets.samples import TRAJECTORY
 from llara_data.ids import stable_seed
-from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.tables import SCHEMAS
+
+if TYPE_CHECKING:
+    from llara_data.warehouse.attempt import Tables
 
 CONFIGS: dict[str, tuple[tuple[str, ...], bool]] = {
     "A": (("loc", "det"), False),
@@ -51,9 +53,9 @@ def table_index(table: pa.Table) -> Index:
     return lambda dataset: table.filter(pc.equal(table["dataset"], dataset)).select(INDEX_COLUMNS)
 
 
-def warehouse_index(warehouse: str | Path, attempt: str | None = None) -> Index:
-    """An index reading one dataset's files at a time (current files, or one attempt's)."""
-    files = files_as_of(warehouse, "conversations", attempt)
+def warehouse_index(tables: Tables) -> Index:
+    """An index reading one dataset's files at a time (the committed files, or as of an attempt)."""
+    files = tables.files_as_of("conversations")
 
     def read(dataset: str) -> pa.Table:
         mine = [f for f in files if storage.basename(storage.parent(f)) == f"dataset={dataset}"]
@@ -118,14 +120,12 @@ def part_of(config: str) -> str:
     return "mix-" + config.replace("+", "-").replace("*", "star")
 
 
-def write_mixtures(
-    warehouse: str | Path, seed: int, run_id: str, attempt: str | None = None, ratios: Mapping[str, float] | None = None
-) -> dict[str, int]:
-    """Build every mixture from the warehouse's conversations and write the `mixtures`
-    table, one part per config; returns rows per config."""
+def write_mixtures(into: Tables, seed: int, run_id: str, ratios: Mapping[str, float] | None = None) -> dict[str, int]:
+    """Build every mixture from the conversations (as of the attempt it writes into) and
+    write the `mixtures` table, one part per config; returns rows per config."""
     counts: dict[str, int] = {}
-    for table in mixtures(warehouse_index(warehouse, attempt), seed, run_id, ratios):
+    for table in mixtures(warehouse_index(into), seed, run_id, ratios):
         config = table["config"][0].as_py()
-        write_rows(warehouse, "mixtures", table, part_of(config), attempt)
+        write_rows(into, "mixtures", table, part_of(config))
         counts[config] = table.num_rows
     return counts

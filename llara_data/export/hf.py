@@ -37,6 +37,7 @@ import pyarrow.parquet as pq
 
 from llara_data.export.llava import ExportError, _selection, _write_images, put_in_place, start_export
 from llara_data.ids import stable_id
+from llara_data.warehouse.layout import Warehouse
 
 BATCH_ROWS = 256
 SHARD_BYTES = 256 * 1024 * 1024  # a shard is closed once its image bytes pass this
@@ -258,7 +259,7 @@ def _card(
 
 
 def export_hf(
-    warehouse: str | Path,
+    warehouse: Warehouse,
     dataset: str,
     out: Path,
     aux_config: str | None = None,

@@ -19,6 +19,7 @@ import duckdb
 import pyarrow.parquet as pq
 
 from llara_data import storage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import current_files
 from llara_data.warehouse.sql import SqlError, connect
 
@@ -42,16 +43,15 @@ class ExportSummary:
     images: int
 
 
-def check_destination(warehouse: str | Path, out: Path, overwrite: bool) -> None:
+def check_destination(warehouse: Warehouse, out: Path, overwrite: bool) -> None:
     """Refuse an `out` whose replacement would lose data: the warehouse itself, a folder
     inside it or holding it, a file, or a non-empty folder that is not an earlier export
     (`--overwrite` replaces only those)."""
-    root = storage.location(warehouse)
     target = Path(os.path.realpath(out))
-    if not storage.is_remote(root):
-        home = Path(os.path.realpath(root))
+    if not warehouse.remote:
+        home = Path(os.path.realpath(warehouse.root))
         if target == home or home in target.parents or target in home.parents:
-            raise ExportError(f"--out {out} would overwrite the warehouse {root}; choose a folder outside it")
+            raise ExportError(f"--out {out} would overwrite the warehouse {warehouse}; choose a folder outside it")
     if not target.exists():
         return
     if not target.is_dir():
@@ -80,7 +80,7 @@ def _selection(con: duckdb.DuckDBPyConnection, dataset: str, aux_config: str | N
     return sql, [config]
 
 
-def _write_images(warehouse: str | Path, con: duckdb.DuckDBPyConnection, selection: str, params: list[str], images: Path) -> int:
+def _write_images(warehouse: Warehouse, con: duckdb.DuckDBPyConnection, selection: str, params: list[str], images: Path) -> int:
     """Write each image the samples name, streaming the frames files a row batch at a time
     (DuckDB would materialise the image bytes of a join)."""
     needed = {r[0] for r in con.execute(f"SELECT DISTINCT unnest(images) FROM ({selection})", params).fetchall()}
@@ -117,7 +117,7 @@ def _write_json(con: duckdb.DuckDBPyConnection, selection: str, params: list[str
 
 
 def export_llava(
-    warehouse: str | Path, dataset: str, out: Path, aux_config: str | None = None, overwrite: bool = False
+    warehouse: Warehouse, dataset: str, out: Path, aux_config: str | None = None, overwrite: bool = False
 ) -> ExportSummary:
     """Write `<out>/llava.json` and `<out>/images/` for a dataset, or for a dataset's
     training mixture with auxiliary configuration `aux_config` (A, B, C, D, A*, D*).
@@ -137,7 +137,7 @@ def export_llava(
     return ExportSummary(out, samples, images)
 
 
-def start_export(warehouse: str | Path, out: Path, overwrite: bool) -> tuple[duckdb.DuckDBPyConnection, Path]:
+def start_export(warehouse: Warehouse, out: Path, overwrite: bool) -> tuple[duckdb.DuckDBPyConnection, Path]:
     """Check `out` may be written, connect to the warehouse's views, and name the hidden
     folder the export is built in (next to `out`, so `put_in_place` is a rename)."""
     check_destination(warehouse, out, overwrite)

@@ -41,6 +41,7 @@ from PIL import Image
 from llara_data.annotate.boxes import pixel_extents
 from llara_data.episode import FIRST_OBJECT_ID, Episode, ObjectInfo, Observation, View
 from llara_data.importers.results import IMPORT_PARTITION, Imported, ImportResult, ImportSummary, Rejected, record_results
+from llara_data.warehouse.layout import Warehouse
 
 SOURCE = "coco"
 TASK = "coco"
@@ -144,7 +145,7 @@ def iter_coco_episodes(annotations: str | Path, images: str | Path) -> Iterator[
             yield Rejected(str(path), str(exc))
 
 
-def import_coco(annotations: str | Path, images: str | Path, warehouse: str | Path, run_id: str) -> ImportSummary:
+def import_coco(annotations: str | Path, images: str | Path, warehouse: Warehouse, run_id: str) -> ImportSummary:
     """Import every image of the COCO file into `<warehouse>/mcap/coco/<episode_id>.mcap`;
     returns the files written and the `rejects` rows (the caller writes those)."""
     return record_results(iter_coco_episodes(annotations, images), warehouse, run_id)

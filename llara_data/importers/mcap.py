@@ -18,7 +18,7 @@ from llara_data.ids import episode_id
 from llara_data.importers.results import ImportSummary, Rejected, reject_row
 from llara_data.record.mcap_reader import McapEpisodeError, read_episode
 from llara_data.warehouse.holdings import mcaps_by_part
-from llara_data.warehouse.layout import mcap_path
+from llara_data.warehouse.layout import Warehouse
 
 SUFFIX = ".mcap"
 
@@ -42,7 +42,7 @@ def find_mcap_files(paths: Iterable[str | Path]) -> tuple[list[str], list[Reject
     return list(dict.fromkeys(found)), rejected
 
 
-def import_mcap_files(files: Iterable[str], warehouse: str | Path, run_id: str, part: str) -> ImportSummary:
+def import_mcap_files(files: Iterable[str], warehouse: Warehouse, run_id: str, part: str) -> ImportSummary:
     """Copy each usable file into the warehouse; the unusable ones come back as rejects.
 
     `mcap_paths` are the files the import unit `part` annotates: every usable file except
@@ -50,8 +50,7 @@ def import_mcap_files(files: Iterable[str], warehouse: str | Path, run_id: str, 
     so that no episode is annotated twice.
     """
     summary = ImportSummary()
-    root = storage.location(warehouse)
-    elsewhere = {loc for other, locs in mcaps_by_part(root).items() if other != part for loc in locs}
+    elsewhere = {loc for other, locs in mcaps_by_part(warehouse).items() if other != part for loc in locs}
     for source in files:
         try:
             episode = read_episode(source)
@@ -59,11 +58,11 @@ def import_mcap_files(files: Iterable[str], warehouse: str | Path, run_id: str, 
             summary.rejects.append(reject_row(source, str(exc).removeprefix(f"{source}: "), run_id))
             continue
         key = episode.seed if episode.source == "sim" else str(episode.source_path)
-        target = mcap_path(root, episode.task, episode_id(episode.source, episode.task, episode.partition, key))
+        target = warehouse.mcap_path(episode.task, episode_id(episode.source, episode.task, episode.partition, key))
         data = Path(source).read_bytes()
         if storage.is_file(target):
             if storage.read_bytes(target) != data:
-                reason = f"a different recording of this episode is already in the warehouse at {storage.relative(target, root)}"
+                reason = f"a different recording of this episode is already in the warehouse at {warehouse.stored(target)}"
                 summary.rejects.append(reject_row(source, reason, run_id))
                 continue
         else:

@@ -9,12 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from llara_data.episode import Episode
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
-from llara_data.warehouse.layout import mcap_path
+from llara_data.warehouse.layout import Warehouse
 
 IMPORT_STAGE = "import"
 IMPORT_PARTITION = "train"  # imported data is training data, not one of the L1-L4 evaluation levels
@@ -67,7 +66,7 @@ def reject_row(source_path: str, reason: str, run_id: str) -> dict[str, str]:
     return {"source_path": source_path, "stage": IMPORT_STAGE, "reason": reason, "run_id": run_id}
 
 
-def record_results(results: Iterable[ImportResult], warehouse: str | Path, run_id: str) -> ImportSummary:
+def record_results(results: Iterable[ImportResult], warehouse: Warehouse, run_id: str) -> ImportSummary:
     """Write each imported episode to `<warehouse>/mcap/<task>/<episode_id>.mcap` and collect
     the rejects. An episode the MCAP writer refuses (ValueError) is rejected too; an
     OSError (disk full, no permission) is not about the input and propagates."""
@@ -77,7 +76,7 @@ def record_results(results: Iterable[ImportResult], warehouse: str | Path, run_i
             summary.rejects.append(reject_row(result.source_path, result.reason, run_id))
             continue
         episode = result.episode
-        path = mcap_path(warehouse, episode.task, imported_episode_id(episode))
+        path = warehouse.mcap_path(episode.task, imported_episode_id(episode))
         try:
             write_episode(episode, path, durable=False)  # the run's commit syncs it
         except ValueError as exc:

@@ -58,6 +58,7 @@ from llara_data.importers.safe_pickle import UnsafePickleError, safe_loads
 from llara_data.importers.zip_archive import ZipEntry, ZipMemberError, list_members, read_member
 from llara_data.record.encoded import EncodedView, UnreadableImage, verify_jpeg
 from llara_data.record.layout import JPEG_FORMAT
+from llara_data.warehouse.layout import Warehouse
 
 SOURCE = "vima"
 EPISODE_FILES = ("obs.pkl", "action.pkl", "trajectory.pkl")
@@ -209,13 +210,13 @@ def iter_vima_episodes(paths: Iterable[str | Path]) -> Iterator[ImportResult]:
         yield load_vima_episode(source)
 
 
-def import_vima(paths: Iterable[str | Path], warehouse: str | Path, run_id: str) -> ImportSummary:
+def import_vima(paths: Iterable[str | Path], warehouse: Warehouse, run_id: str) -> ImportSummary:
     """Import every episode under `paths` into `<warehouse>/mcap/<task>/<episode_id>.mcap`;
     returns the files written and the `rejects` rows (the caller writes those)."""
     return record_results(iter_vima_episodes(paths), warehouse, run_id)
 
 
-def import_vima_sources(sources: Sequence[VimaSource], warehouse: str | Path, run_id: str) -> ImportSummary:
+def import_vima_sources(sources: Sequence[VimaSource], warehouse: Warehouse, run_id: str) -> ImportSummary:
     """`import_vima` for episodes already found: the unit of work a worker runs."""
     return record_results((load_vima_episode(s) for s in sources), warehouse, run_id)
 

@@ -19,7 +19,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from llara_data import storage
 from llara_data.config import CORES, DEFAULT_WAREHOUSE, ConfigError
 from llara_data.episode import PARTITIONS
 from llara_data.ids import stable_id
@@ -31,8 +30,9 @@ from llara_data.policy.results import SuccessTable, episode_row, write_recording
 from llara_data.tasks import TASKS
 from llara_data.text.templates import TemplateError, Templates
 from llara_data.version import code_version
-from llara_data.warehouse.layout import audit_path
-from llara_data.warehouse.manifest import commit, new_attempt, writer_lock
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import writer_lock
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.views import publish_views
 
@@ -177,7 +177,7 @@ class EvalReport:
     """What an evaluation committed: enough for the CLI's output and the Prefect artifact."""
 
     run_id: str
-    warehouse: str | Path
+    warehouse: str
     table: SuccessTable
     episodes: int
     solved: int
@@ -231,19 +231,19 @@ def run_row(
 def finish(config: EvalConfig, results: Sequence[EpisodeResult], started: datetime) -> EvalReport:
     """Write the recording, then commit both tables at once and republish the views. The
     caller holds the warehouse's writer lock."""
-    warehouse = storage.location(config.warehouse)
+    warehouse = Warehouse.at(config.warehouse)
     run_id = stable_id("eval", config.to_json(), started.isoformat())
     table = SuccessTable.of(results, config.partitions)
-    out = config.out or audit_path(warehouse, f"eval-{run_id}")
+    out = config.out or warehouse.audit_path(f"eval-{run_id}")
     recording = write_recording(results, out, run_id)
-    attempt = new_attempt()
-    write_rows(warehouse, "eval_runs", [run_row(config, run_id, started, table, results, recording)], run_id, attempt)
-    write_rows(warehouse, "eval_episodes", [episode_row(run_id, r) for r in results], run_id, attempt)
-    commit(warehouse, attempt, EVAL_TABLES)
+    attempt = Attempt.new(warehouse)
+    write_rows(attempt, "eval_runs", [run_row(config, run_id, started, table, results, recording)], run_id)
+    write_rows(attempt, "eval_episodes", [episode_row(run_id, r) for r in results], run_id)
+    attempt.commit(EVAL_TABLES)
     publish_views(warehouse)
     return EvalReport(
         run_id,
-        warehouse,
+        warehouse.root,
         table,
         len(results),
         sum(r.success for r in results),
@@ -259,7 +259,7 @@ def evaluate(config: EvalConfig, policy: Policy | None = None, progress: Callabl
         config = replace(config, policy=PolicySpec(f"{type(policy).__module__}:{type(policy).__qualname__}"))
     config = validate(config, check_policy=policy is None)
     started = datetime.now(UTC)
-    with writer_lock(config.warehouse):
+    with writer_lock(Warehouse.at(config.warehouse)):
         results: list[EpisodeResult] = []
         for task, partition in config.units():
             unit = run_unit(config, task, partition, policy)

@@ -3,14 +3,13 @@ as one Rerun recording.
 
 `audit_warehouse` is the whole stage: it reads the warehouse tables (episodes, boxes, actions,
 conversations) and each chosen episode's MCAP, and writes the `.rrd`; `llara-data audit`
-(`llara_data.cli.audit`) calls it on any episodes. The run flow makes its recording of its
+(`llara_data_cli.audit`) calls it on any episodes. The run flow makes its recording of its
 own episodes from its uncommitted rows while it mixes (`make_audit`), and writes it once
 its tables are committed.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,8 +23,8 @@ from llara_data import storage
 from llara_data.audit.recording import AuditEpisode, dataset_sort_key, record_audit
 from llara_data.ids import stable_id, stable_seed
 from llara_data.record import read_episode
-from llara_data.warehouse.layout import audit_path, mcap_path
-from llara_data.warehouse.manifest import files_as_of
+from llara_data.warehouse.attempt import Tables
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.tables import SCHEMAS
 
@@ -127,7 +126,7 @@ def sample_episodes(episodes: list[dict], n: int, seed: int) -> list[dict]:
     return chosen
 
 
-def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: str | Path) -> list[dict]:
+def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: Warehouse) -> list[dict]:
     """The episodes asked for by id (or a unique prefix of at least 4 characters), in the order
     asked, each once. Raises ValueError naming every id that matches none, or several."""
     by_id = {e["episode_id"]: e for e in episodes}
@@ -163,31 +162,26 @@ def resolve_ids(episodes: list[dict], wanted: Sequence[str], warehouse: str | Pa
     return chosen
 
 
-def choose_episodes(episodes: list[dict], n: int, seed: int, wanted: Sequence[str], warehouse: str | Path) -> list[dict]:
+def choose_episodes(episodes: list[dict], n: int, seed: int, wanted: Sequence[str], warehouse: Warehouse) -> list[dict]:
     """The episodes asked for by id, then `n` more sampled (`sample_episodes`) from the rest."""
     asked = resolve_ids(episodes, wanted, warehouse)
     taken = {e["episode_id"] for e in asked}
     return asked + sample_episodes([e for e in episodes if e["episode_id"] not in taken], n, seed)
 
 
-def _read(warehouse: str | Path, name: str, attempt: str | None) -> pa.Table:
-    """A table's current rows, or with `attempt` the rows that run attempt wrote (not yet committed)."""
-    return read_table(warehouse, name, attempt=attempt) if attempt else read_table(warehouse, name)
-
-
 def _read_of(
-    warehouse: str | Path,
+    of: Tables,
     name: str,
-    attempt: str | None,
     columns: list[str] | None = None,
     episode_ids: Sequence[str] | None = None,
     datasets: Sequence[str] | None = None,
 ) -> pa.Table:
-    """As `_read`, but file by file keeping only some columns, or the rows of some episodes
-    (and datasets): a run audits a few episodes, and its tables grow with every episode, so
-    memory stays one file's whatever the warehouse's size (same rows, same order)."""
+    """A table's rows (as committed, or as of a run's attempt), file by file keeping only
+    some columns, or the rows of some episodes (and datasets): a run audits a few episodes,
+    and its tables grow with every episode, so memory stays one file's whatever the
+    warehouse's size (same rows, same order)."""
     kept = []
-    for f in files_as_of(warehouse, name, attempt):
+    for f in of.files_as_of(name):
         table = storage.read_parquet(f, schema=SCHEMAS[name], partitioning=None, columns=columns)
         if episode_ids is not None:
             table = table.filter(pc.is_in(table["episode_id"], value_set=pa.array(list(episode_ids), pa.string())))
@@ -211,15 +205,12 @@ def _rows_by_episode(table: pa.Table, ids: Sequence[str]) -> dict[str, list[dict
     return grouped
 
 
-def _mcap_file(warehouse: str | Path, row: dict) -> str:
+def _mcap_file(warehouse: Warehouse, row: dict) -> str:
     """The episode's MCAP file: its recorded location (relative to the warehouse root; older
     warehouses stored absolute paths), else where the warehouse layout puts it."""
     recorded = row.get("mcap_path")
-    candidates = []
-    if recorded:
-        absolute = os.path.isabs(recorded) or storage.is_remote(recorded)
-        candidates.append(recorded if absolute else storage.join(str(warehouse), recorded))
-    candidates.append(mcap_path(warehouse, row["task"], row["episode_id"]))
+    candidates = [warehouse.resolve(recorded)] if recorded else []
+    candidates.append(warehouse.mcap_path(row["task"], row["episode_id"]))
     for path in candidates:
         if storage.is_file(path):
             return path
@@ -235,13 +226,13 @@ def default_audit_name(episode_ids: Sequence[str], datasets: Sequence[str] | Non
     return f"audit-{stable_id('audit', *episode_ids, '|', *(datasets or ()), length=12)}"
 
 
-def audit_warehouse(warehouse: str | Path, **options: Any) -> AuditResult:
+def audit_warehouse(of: Tables, **options: Any) -> AuditResult:
     """`make_audit` with these options, written to its path."""
-    return make_audit(warehouse, **options).write()
+    return make_audit(of, **options).write()
 
 
 def make_audit(
-    warehouse: str | Path,
+    of: Tables,
     *,
     episodes: int | None = None,
     episode_ids: Sequence[str] = (),
@@ -249,7 +240,6 @@ def make_audit(
     seed: int = 0,
     out: str | Path | None = None,
     candidates: Sequence[str] | None = None,
-    attempt: str | None = None,
     recording_name: str | None = None,
 ) -> AuditRecording:
     """One `.rrd` of the episodes asked for by id plus `episodes` more sampled by `seed`
@@ -257,18 +247,18 @@ def make_audit(
     all), for `out` (default `<warehouse>/audit/<name>.rrd`, see `default_audit_name`).
 
     `candidates` limits the choice to those episode ids (a run audits its own episodes);
-    `attempt` reads that run attempt's uncommitted rows instead of the current ones. Raises
+    `of` a run's attempt reads its uncommitted rows instead of the current ones. Raises
     ValueError with a one-line message for anything the caller asked wrongly: no episodes in
     the warehouse, an unknown or ambiguous id, an unknown dataset, a negative count.
     """
-    warehouse = storage.location(warehouse)
+    warehouse = of.warehouse
     if episodes is None:
         episodes = 0 if episode_ids else DEFAULT_EPISODES
     if episodes < 0:
         raise ValueError(f"the number of episodes to audit must be 0 or more, got {episodes}")
     if episodes == 0 and not episode_ids:
         raise ValueError("nothing to audit: ask for a number of episodes or an episode id")
-    table = _read(warehouse, "episodes", attempt)
+    table = read_table(of, "episodes")
     if candidates is not None:
         table = table.filter(pc.is_in(table["episode_id"], value_set=pa.array(list(candidates), pa.string())))
     rows = table.to_pylist()
@@ -279,12 +269,12 @@ def make_audit(
     ids = [e["episode_id"] for e in chosen]
     all_there_are = len(chosen) < len(resolve_ids(rows, episode_ids, warehouse)) + episodes
 
-    present = _read_of(warehouse, "conversations", attempt, ["dataset"]) if datasets else None
+    present = _read_of(of, "conversations", ["dataset"]) if datasets else None
     wanted_datasets = _check_datasets(present, datasets, warehouse)
-    conversations = _read_of(warehouse, "conversations", attempt, episode_ids=ids, datasets=wanted_datasets)
+    conversations = _read_of(of, "conversations", episode_ids=ids, datasets=wanted_datasets)
     talks = _rows_by_episode(conversations, ids)
-    boxes = _rows_by_episode(_read_of(warehouse, "boxes", attempt, episode_ids=ids), ids)
-    actions = _rows_by_episode(_read_of(warehouse, "actions", attempt, episode_ids=ids), ids)
+    boxes = _rows_by_episode(_read_of(of, "boxes", episode_ids=ids), ids)
+    actions = _rows_by_episode(_read_of(of, "actions", episode_ids=ids), ids)
     files = {e["episode_id"]: _mcap_file(warehouse, e) for e in chosen}  # all checked before writing
 
     samples: dict[str, int] = {}
@@ -304,7 +294,7 @@ def make_audit(
                 conversations=talks[eid],
             )
 
-    target = str(out) if out is not None else audit_path(warehouse, default_audit_name(ids, wanted_datasets))
+    target = str(out) if out is not None else warehouse.audit_path(default_audit_name(ids, wanted_datasets))
     name = recording_name or f"llara-data audit: {len(ids)} episode(s)" + (
         f", {', '.join(wanted_datasets)}" if wanted_datasets else ""
     )
@@ -320,7 +310,7 @@ def make_audit(
     return AuditRecording(result, data)
 
 
-def _check_datasets(conversations: pa.Table | None, datasets: Sequence[str] | None, warehouse: str | Path) -> list[str] | None:
+def _check_datasets(conversations: pa.Table | None, datasets: Sequence[str] | None, warehouse: Warehouse) -> list[str] | None:
     """The dataset filter, checked against the datasets the warehouse holds (None: no filter)."""
     if datasets is None or conversations is None:
         return None

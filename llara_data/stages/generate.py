@@ -19,6 +19,7 @@ from llara_data.datasets.samples import Context
 from llara_data.datasets.subsets import subset_by_part
 from llara_data.stages.units import Work, content_key, dataset_code
 from llara_data.text.templates import Templates
+from llara_data.warehouse.attempt import Tables
 from llara_data.warehouse.manifest import load_units
 from llara_data.warehouse.parquet import write_rows
 
@@ -31,16 +32,15 @@ def _key(inputs: tuple[object, ...], templates: Templates, pools: Sequence[str],
 
 def generate_unit(
     dataset: str,
-    warehouse: str | Path,
+    into: Tables,
     annotate_keys: dict[str, str],
     seed: int,
     run_id: str,
-    templates_dir: str | None,
-    attempt: str | None = None,
+    templates_dir: str | None = None,
     subset: str | None = None,
 ) -> tuple[int, Work]:
     """Write one dataset's `conversations` part file per shard (`annotate_keys`: shard ->
-    its annotation's key) from the solved episodes the same attempt annotated, skipping
+    its annotation's key) from the solved episodes, as of the attempt it writes into, skipping
     each shard whose annotation, seed, subset episodes, the dataset's code
     (`dataset_code`) and template pools (the ones the dataset used last time) are
     unchanged; returns the samples it holds and the units for the next run."""
@@ -49,9 +49,9 @@ def generate_unit(
     generate = registry.generator(dataset)
     templates = Templates(Path(templates_dir) if templates_dir else None)
     ctx = Context(seed, run_id, templates)
-    reader = ShardReader(warehouse, attempt)
+    reader = ShardReader(into)
     chosen = subset_by_part(reader, annotate_keys, subset, seed) if subset else None
-    previous = load_units(warehouse)
+    previous = load_units(into.warehouse)
     samples, work = 0, Work()
     for part, upstream in annotate_keys.items():
         name = f"generate/{dataset}/{part}"
@@ -68,7 +68,7 @@ def generate_unit(
             episodes = [e for e in episodes if e.episode["episode_id"] in chosen[part]]
         rows = list(generate(episodes, ctx))
         if rows or (before is not None and before["samples"]):  # no rows now: an empty file replaces the old ones
-            write_rows(warehouse, "conversations", rows, registry.part_name(dataset, part), attempt, (spec.name,))
+            write_rows(into, "conversations", rows, registry.part_name(dataset, part), (spec.name,))
         pools = templates.loaded()  # this dataset's pools: the Templates object is its own
         work.units[name] = {"key": _key(inputs, templates, pools, selection), "code": code, "pools": pools, "samples": len(rows)}
         work.done += 1

@@ -5,13 +5,14 @@ generate stages as simulated shards."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 from llara_data.config import IMPORT_SHARD_SIZE, RunConfig
 from llara_data.ids import stable_id
 from llara_data.importers import ImportSummary, VimaSource, find_vima_episodes, import_coco, import_vima_sources
 from llara_data.importers.mcap import find_mcap_files, import_mcap_files
 from llara_data.importers.results import reject_row
+from llara_data.warehouse.attempt import Attempt
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import write_rows
 
 
@@ -44,7 +45,7 @@ def plan_imports(config: RunConfig) -> tuple[list[ImportUnit], list[dict[str, st
     return units, [reject_row(r.source_path, r.reason, config.run_id) for r in rejected]
 
 
-def import_unit(unit: ImportUnit, warehouse: str | Path, run_id: str) -> ImportSummary:
+def import_unit(unit: ImportUnit, warehouse: Warehouse, run_id: str) -> ImportSummary:
     """Write the unit's episodes to MCAP; bad inputs come back as `rejects` rows."""
     if unit.coco is not None:
         return import_coco(unit.coco[0], unit.coco[1], warehouse, run_id)
@@ -53,9 +54,9 @@ def import_unit(unit: ImportUnit, warehouse: str | Path, run_id: str) -> ImportS
     return import_vima_sources(unit.vima, warehouse, run_id)
 
 
-def write_import_rejects(warehouse: str | Path, config: RunConfig, rejects: list[dict[str, str]], attempt: str) -> list[str]:
+def write_import_rejects(attempt: Attempt, config: RunConfig, rejects: list[dict[str, str]]) -> list[str]:
     """Write an import's rejects (each row names its run) under a part named for what was
     imported: other imports' rejects stay current beside them, and importing the same
     inputs again replaces its own (whatever the datasets, seed or code version)."""
     key = stable_id(config.source, config.images or "", *config.inputs, length=16)
-    return write_rows(warehouse, "rejects", rejects, f"import-{key}", attempt)
+    return write_rows(attempt, "rejects", rejects, f"import-{key}")

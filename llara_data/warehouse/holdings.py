@@ -8,38 +8,30 @@ the manifest, whose key the datasets generated from it depend on.
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 from llara_data import storage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import current_files, load_units, split_name
 
 
-def mcaps_by_part(warehouse: str | Path) -> dict[str, list[str]]:
+def mcaps_by_part(warehouse: Warehouse) -> dict[str, list[str]]:
     """part -> the MCAP locations of its episodes (in the order they were annotated), for
     every part of the last commit."""
-    root = storage.location(warehouse)
     parts: dict[str, list[str]] = {}
-    for loc in current_files(root, "episodes"):
+    for loc in current_files(warehouse, "episodes"):
         part = split_name(loc)[0]
         stored = storage.read_parquet(loc, columns=["mcap_path"])["mcap_path"].to_pylist()
-        parts.setdefault(part, []).extend(_resolve(root, p) for p in stored if p)
+        parts.setdefault(part, []).extend(warehouse.resolve(p) for p in stored if p)
     return dict(sorted(parts.items()))
 
 
-def _resolve(root: str, stored: str) -> str:
-    """A table's MCAP path as a location: relative ones are under the warehouse root."""
-    return stored if os.path.isabs(stored) or storage.is_remote(stored) else storage.join(root, stored)
-
-
-def annotated_parts(warehouse: str | Path) -> dict[str, str]:
+def annotated_parts(warehouse: Warehouse) -> dict[str, str]:
     """part -> the key of its last annotation, for every part that has episodes."""
     units = load_units(warehouse)
     held = mcaps_by_part(warehouse)
     return {part: units[f"annotate/{part}"]["key"] for part in held if f"annotate/{part}" in units}
 
 
-def datasets_by_part(warehouse: str | Path) -> dict[str, list[str]]:
+def datasets_by_part(warehouse: Warehouse) -> dict[str, list[str]]:
     """dataset -> the parts it was generated over (from the manifest's generate units)."""
     out: dict[str, list[str]] = {}
     for name in load_units(warehouse):

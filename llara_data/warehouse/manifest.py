@@ -1,16 +1,17 @@
 """Run-level atomicity: a run's files become visible together, by one rename.
 
 A run writes its Parquet files as `part-<shard>.<attempt>.parquet`, which no reader looks
-at. When the run ends it commits: `_manifest.json` (written to a temporary name, then
-renamed) lists, for every table, the one file per (directory, shard) that is current,
-the new attempt's where it wrote one; the DuckDB views are rebuilt from that list, and
-files no longer listed are deleted. A run killed at any point therefore leaves the
-previous state readable and unchanged, and its stray files are removed by the next commit.
-Files named `part-<shard>.parquet` (no attempt) are direct writes, current until a commit
-supersedes them. One run writes to a warehouse at a time (`writer_lock`).
+at (`warehouse.attempt.Attempt`). When the run ends it commits: `_manifest.json` (written
+to a temporary name, then renamed) lists, for every table, the one file per (directory,
+shard) that is current, the new attempt's where it wrote one; the DuckDB views are rebuilt
+from that list, and files no longer listed are deleted. A run killed at any point
+therefore leaves the previous state readable and unchanged, and its stray files are
+removed by the next commit. Files named `part-<shard>.parquet` (no attempt) are direct
+writes, current until a commit supersedes them. One run writes to a warehouse at a time
+(`writer_lock`).
 
-The warehouse is a location (`llara_data.storage`): a local directory or an fsspec URL.
-Every function takes either and returns file locations as strings.
+The warehouse is a `warehouse.layout.Warehouse`: a local directory or an fsspec URL,
+normalised once; every function returns file locations as strings.
 """
 
 from __future__ import annotations
@@ -25,17 +26,21 @@ import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import UTC, datetime, timedelta
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 from llara_data import storage
 from llara_data.processes import is_running
-from llara_data.warehouse.tables import SCHEMAS
+
+if TYPE_CHECKING:
+    from llara_data.warehouse.layout import Warehouse
 
 MANIFEST = "_manifest.json"
 LOCK = ".writer.lock"
 
 
-FORMAT_VERSION = 1  # the warehouse layout this code writes (README.md: "Format version")
+# The warehouse layout this code writes (warehouse/README.md: "Format version"): 2 added
+# `info.json`, the warehouse's description of itself (`warehouse.info`).
+FORMAT_VERSION = 2
 
 
 class WarehouseBusy(RuntimeError):
@@ -43,121 +48,82 @@ class WarehouseBusy(RuntimeError):
 
 
 class WarehouseFormatError(RuntimeError):
-    """The warehouse's layout is newer than this llara-data writes: it must not write there
-    (what it wrote could break the newer layout), though it reads what it can."""
+    """The warehouse's layout is not the one this llara-data writes: newer (it must not write
+    there: what it wrote could break the newer layout) or older (`llara-data migrate`
+    upgrades it first); it reads what it can either way."""
 
 
-def format_version(warehouse: str | Path) -> int:
-    """The layout version the manifest records; 1 for a manifest older than the field, or none."""
-    data = _read_manifest(warehouse)
-    return 1 if data is None else int(data.get("format_version", 1))
+def format_version(warehouse: Warehouse) -> int | None:
+    """The layout version the manifest records (1 for a manifest older than the field); None
+    before the first commit."""
+    data = read_manifest(warehouse)
+    return None if data is None else int(data.get("format_version", 1))
 
 
-def check_format(warehouse: str | Path) -> None:
-    """Raise WarehouseFormatError, in one line, if the warehouse's layout is newer than ours."""
+def check_format(warehouse: Warehouse, older_ok: bool = False) -> None:
+    """Raise WarehouseFormatError, in one line, unless the warehouse's layout is ours (or it
+    has none yet); `older_ok` lets an older one through, for its migration."""
     found = format_version(warehouse)
-    if found > FORMAT_VERSION:
+    if found is not None and found > FORMAT_VERSION:
         raise WarehouseFormatError(
-            f"warehouse {storage.location(warehouse)} has layout format {found}, newer than the {FORMAT_VERSION} "
+            f"warehouse {warehouse} has layout format {found}, newer than the {FORMAT_VERSION} "
             "this llara-data writes; upgrade llara-data to write to it (reading still works)"
+        )
+    if found is not None and found < FORMAT_VERSION and not older_ok:
+        raise WarehouseFormatError(
+            f"warehouse {warehouse} has layout format {found}, older than the {FORMAT_VERSION} this llara-data "
+            f"writes; upgrade it in place with `llara-data migrate --warehouse {warehouse}` (reading still works)"
         )
 
 
-def new_attempt() -> str:
-    """A name for this run attempt's files: unique, sortable, free of dots."""
-    return f"{datetime.now(UTC):%Y%m%dT%H%M%S%f}x{os.getpid()}"
-
-
-def split_name(path: str | Path) -> tuple[str, str | None]:
+def split_name(path: str) -> tuple[str, str | None]:
     """(shard, attempt) of a part file; attempt None for a direct write."""
     stem = storage.basename(str(path)).removeprefix("part-").removesuffix(".parquet")
     shard, _, attempt = stem.partition(".")
     return shard, attempt or None
 
 
-def _is_part(loc: str) -> bool:
+def is_part(loc: str) -> bool:
     name = storage.basename(loc)
     return name.startswith("part-") and name.endswith(".parquet")
 
 
-def part_files(warehouse: str | Path, table: str) -> list[str]:
+def part_files(warehouse: Warehouse, table: str) -> list[str]:
     """Every part file stored under a table, in location order (hidden temporaries excluded)."""
-    return [loc for loc in storage.find(storage.join(storage.location(warehouse), table)) if _is_part(loc)]
+    return [loc for loc in storage.find(warehouse.path(table)) if is_part(loc)]
 
 
-def _read_manifest(warehouse: str | Path) -> dict | None:
+def read_manifest(warehouse: Warehouse) -> dict | None:
+    """The manifest document, or None before the first commit."""
     try:
-        return json.loads(storage.read_text(storage.join(storage.location(warehouse), MANIFEST)))
+        return json.loads(storage.read_text(warehouse.path(MANIFEST)))
     except FileNotFoundError:
         return None
 
 
-def load_manifest(warehouse: str | Path) -> dict[str, list[str]] | None:
+def write_manifest(warehouse: Warehouse, document: dict) -> None:
+    """Replace the manifest, atomically: the moment a commit happens."""
+    storage.write_bytes(warehouse.path(MANIFEST), json.dumps(document, indent=1, sort_keys=True).encode())
+
+
+def load_manifest(warehouse: Warehouse) -> dict[str, list[str]] | None:
     """table -> current files (relative to the warehouse), or None before the first commit."""
-    data = _read_manifest(warehouse)
+    data = read_manifest(warehouse)
     return None if data is None else {name: list(files) for name, files in data["tables"].items()}
 
 
-def load_units(warehouse: str | Path) -> dict[str, dict]:
+def load_units(warehouse: Warehouse) -> dict[str, dict]:
     """The units of work behind the current files: name -> {"key": content key, ...}."""
-    data = _read_manifest(warehouse)
+    data = read_manifest(warehouse)
     return {} if data is None else data.get("units", {})
 
 
-def current_files(warehouse: str | Path, table: str) -> list[str]:
+def current_files(warehouse: Warehouse, table: str) -> list[str]:
     """The files a reader should read for `table`: the manifest's, else the direct writes."""
-    root = storage.location(warehouse)
-    manifest = load_manifest(root)
+    manifest = load_manifest(warehouse)
     if manifest is None:
-        return [p for p in part_files(root, table) if split_name(p)[1] is None]
-    return [storage.join(root, f) for f in manifest.get(table, [])]
-
-
-def attempt_files(warehouse: str | Path, table: str, attempt: str) -> list[str]:
-    """The files one attempt wrote for `table` (not yet committed)."""
-    return [p for p in part_files(warehouse, table) if split_name(p)[1] == attempt]
-
-
-def _key(root: str, loc: str) -> tuple[str, str]:
-    return storage.relative(storage.parent(loc), root), split_name(loc)[0]
-
-
-def files_as_of(warehouse: str | Path, table: str, attempt: str | None) -> list[str]:
-    """The files of `table` as they will be once `attempt` commits: the current ones, each
-    superseded by the attempt's file of the same directory and shard. Stages of a running
-    attempt read through this, so a unit it did not redo reads as it was."""
-    root = storage.location(warehouse)
-    entries = {_key(root, p): p for p in current_files(root, table)}
-    if attempt is not None:
-        for loc in attempt_files(root, table, attempt):
-            entries[_key(root, loc)] = loc
-    return sorted(entries.values())
-
-
-def commit(
-    warehouse: str | Path, attempt: str, tables: tuple[str, ...] | None = None, units: dict[str, dict] | None = None
-) -> dict[str, list[str]]:
-    """Make the attempt's files of `tables` (default: all) current, atomically, with the
-    work `units` it recorded; delete the files that are no longer current, including other
-    attempts' leftovers. Returns the new table manifest."""
-    root = storage.location(warehouse)
-    check_format(root)
-    chosen = tables or tuple(SCHEMAS)
-    manifest = {
-        name: [storage.relative(p, root) for p in files_as_of(root, name, attempt if name in chosen else None)]
-        for name in SCHEMAS
-    }
-    known_units = {**load_units(root), **(units or {})}
-    storage.sync(root)  # every file the manifest is about to name is on disk before it names them
-    document = {"format_version": FORMAT_VERSION, "attempt": attempt, "tables": manifest, "units": known_units}
-    storage.write_bytes(storage.join(root, MANIFEST), json.dumps(document, indent=1, sort_keys=True).encode())
-    for name in SCHEMAS:
-        keep = {storage.join(root, f) for f in manifest[name]}
-        for loc in storage.find(storage.join(root, name)):
-            hidden_temporary = storage.basename(loc).startswith(".") and loc.endswith(".tmp")
-            if (_is_part(loc) and loc not in keep) or hidden_temporary:
-                storage.remove(loc)
-    return manifest
+        return [p for p in part_files(warehouse, table) if split_name(p)[1] is None]
+    return [warehouse.path(f) for f in manifest.get(table, [])]
 
 
 _held: dict[str, int] = {}  # warehouses whose lock this process holds, with their nesting depth
@@ -166,13 +132,14 @@ LOCK_VANISHED_RETRIES = 3
 
 
 @contextmanager
-def writer_lock(warehouse: str | Path, wait: bool = False) -> Iterator[None]:
+def writer_lock(warehouse: Warehouse, wait: bool = False, migrating: bool = False) -> Iterator[None]:
     """Hold the warehouse's single-writer lock for the duration of a run.
 
     Re-entrant within a process: the CLI takes the lock before Prefect starts (so a busy
     warehouse is refused in one line, before any server or flow), and the flow it then runs
     takes it again without blocking itself. With `wait`, wait for the holder to finish
-    instead of raising WarehouseBusy.
+    instead of raising WarehouseBusy. The warehouse's format must be this code's
+    (`check_format`), or older when `migrating`.
 
     Locally an flock, which the system releases when its holder dies. An object store has
     no such lock: there the lock is an object naming its holder (host, pid, start time),
@@ -181,7 +148,7 @@ def writer_lock(warehouse: str | Path, wait: bool = False) -> Iterator[None]:
     killed outright leaves it: the error names the holder and its age, and `break_lock`
     (`--break-lock`) removes it.
     """
-    root = storage.location(warehouse)
+    root = warehouse.root
     if root in _held:
         _held[root] += 1
         try:
@@ -189,8 +156,8 @@ def writer_lock(warehouse: str | Path, wait: bool = False) -> Iterator[None]:
         finally:
             _held[root] -= 1
         return
-    with _acquire(root, wait):
-        check_format(root)  # under the lock: no newer writer can change it meanwhile
+    with _acquire(warehouse, wait):
+        check_format(warehouse, older_ok=migrating)  # under the lock: no other writer can change it meanwhile
         _held[root] = 1
         try:
             yield
@@ -204,9 +171,9 @@ def held_remote_locks() -> list[str]:
 
 
 @contextmanager
-def _acquire(root: str, wait: bool) -> Iterator[None]:
-    lock = storage.join(root, LOCK)
-    if storage.is_remote(root):
+def _acquire(warehouse: Warehouse, wait: bool) -> Iterator[None]:
+    root, lock = warehouse.root, warehouse.path(LOCK)
+    if warehouse.remote:
         if not storage.exclusive_create_is_atomic(lock):
             _log.warning(
                 "warehouse lock at %s is check-then-write: this filesystem has no atomic create, "
@@ -291,14 +258,14 @@ def _age(delta: timedelta) -> str:
     return f"{seconds // 3600} h" if seconds < 172800 else f"{seconds // 86400} days"
 
 
-def break_lock(warehouse: str | Path) -> str | None:
+def break_lock(warehouse: Warehouse) -> str | None:
     """Remove a lock that a run killed outright left on an object store; says whose it was
     (None when there was none, or for a local warehouse, whose lock dies with its holder).
     Refuses (WarehouseBusy) a lock whose holder is a process still running on this host."""
-    root = storage.location(warehouse)
-    if not storage.is_remote(root):
+    root = warehouse.root
+    if not warehouse.remote:
         return None
-    lock = storage.join(root, LOCK)
+    lock = warehouse.path(LOCK)
     holder = _read_lock(lock)
     if not holder:
         return None

@@ -3,21 +3,27 @@
 Each file is written atomically (`storage.open_atomic`: a temporary name and a rename on
 a local disk, one whole upload on an object store); the commit syncs a local disk once
 before it makes a run's files current. A run names its files by its attempt, so they
-stay invisible until the run commits them (`llara_data.warehouse.manifest`).
+stay invisible until the run commits them (`llara_data.warehouse.attempt`).
+
+What rows are written into and read from is a `Warehouse` (its committed state, and direct
+writes) or an `Attempt` (as of its own files): both say which files a table has
+(`files_as_of`) and what a part's file is named (`part_file`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from llara_data import storage
-from llara_data.warehouse.manifest import files_as_of, split_name
+from llara_data.warehouse.manifest import split_name
 from llara_data.warehouse.tables import PARTITIONS, SCHEMAS, with_hf_features
+
+if TYPE_CHECKING:
+    from llara_data.warehouse.attempt import Tables
 
 ROW_GROUP_ROWS = {"frames": 512}  # image rows are large; text rows are small
 DEFAULT_ROW_GROUP_ROWS = 64 * 1024
@@ -31,18 +37,17 @@ def atomic_write_table(table: pa.Table, loc: str, row_group_rows: int, durable: 
 
 
 def write_rows(
-    warehouse: str | Path,
+    into: Tables,
     name: str,
     rows: Iterable[Mapping[str, Any]] | pa.Table,
     part: str,
-    attempt: str | None = None,
     empty_partition: tuple[str, ...] = (),
 ) -> list[str]:
     """Write a table's rows as `<warehouse>/<name>/[col=value/]part-<part>[.<attempt>].parquet`.
 
     Rows are split by the table's hive partition columns; `part` names the unit of work
     (by position, not content), so a later write of the same unit supersedes this one
-    rather than adding duplicates. With `attempt`, the files wait for that run's commit.
+    rather than adding duplicates. Into an attempt, the files wait for its commit.
     No rows go to `empty_partition`'s directory (its partition values), so that an empty
     unit supersedes the file it wrote before.
     """
@@ -59,21 +64,18 @@ def write_rows(
     else:
         groups[empty_partition if keys else ()] = table
     written = []
-    root = storage.location(warehouse)
     for key, group in groups.items():
         directories = [f"{column}={value}" for column, value in zip(keys, key, strict=True)]
-        filename = f"part-{part}.{attempt}.parquet" if attempt else f"part-{part}.parquet"
         rows_per_group = ROW_GROUP_ROWS.get(name, DEFAULT_ROW_GROUP_ROWS)
-        loc = storage.join(root, name, *directories, filename)
-        # an attempt's files need no fsync each: its commit syncs the disk once before naming them
-        written.append(atomic_write_table(group, loc, rows_per_group, durable=attempt is None))
+        loc = into.warehouse.path(name, *directories, into.part_file(part))
+        written.append(atomic_write_table(group, loc, rows_per_group, durable=into.durable))
     return written
 
 
-def read_table(warehouse: str | Path, name: str, part: str | None = None, attempt: str | None = None) -> pa.Table:
-    """Rows of one table with its schema: the current files (all, or one part's), or with
-    `attempt` the files that run attempt wrote and has not committed yet."""
-    files = files_as_of(warehouse, name, attempt)
+def read_table(of: Tables, name: str, part: str | None = None) -> pa.Table:
+    """Rows of one table with its schema (all, or one part's): the current files, or as of
+    an attempt, with the files it wrote and has not committed yet."""
+    files = of.files_as_of(name)
     if part is not None:
         files = [f for f in files if split_name(f)[0] == part]
     if not files:

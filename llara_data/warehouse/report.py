@@ -7,9 +7,9 @@ away; the report is printed by `llara-data report` and attached to each run in P
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.sql import queries
 
 SECTIONS: dict[str, str] = {
@@ -52,7 +52,7 @@ class Section:
     rows: list[tuple[Any, ...]]
 
 
-def composition(warehouse: str | Path) -> list[Section]:
+def composition(warehouse: Warehouse) -> list[Section]:
     """Every section of the report, in order."""
     answers = queries(warehouse, list(SECTIONS.values()))
     return [Section(title, *answer) for title, answer in zip(SECTIONS, answers, strict=True)]

@@ -24,6 +24,7 @@ from plotly.colors import qualitative
 from plotly.offline import get_plotlyjs
 from plotly.subplots import make_subplots
 
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.report import Section, composition
 from llara_data.warehouse.sql import SqlError, connect
 
@@ -226,7 +227,7 @@ def _table_html(section: Section) -> str:
     return f"<h3>{html.escape(section.title)}</h3><table><tr>{head}</tr>{body}</table>"
 
 
-def render_html(warehouse: str | Path, title: str = "llara-data composition report") -> str:
+def render_html(warehouse: Warehouse, title: str = "llara-data composition report") -> str:
     """The whole page: a heading, one section per chart (or a line saying it has no data),
     then the report's tables."""
     parts = []
@@ -258,7 +259,7 @@ def render_html(warehouse: str | Path, title: str = "llara-data composition repo
     )
 
 
-def write_html(warehouse: str | Path, out: Path) -> Path:
+def write_html(warehouse: Warehouse, out: Path) -> Path:
     """Write the page to `out` (through a temporary name beside it) and return `out`."""
     page = render_html(warehouse)
     tmp = out.parent / f".{out.name}.{os.getpid()}.tmp"

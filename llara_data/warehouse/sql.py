@@ -26,6 +26,7 @@ from typing import Any, TextIO
 import duckdb
 
 from llara_data import storage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import MANIFEST
 from llara_data.warehouse.views import DATABASE_NAME, create_views
 
@@ -60,26 +61,25 @@ def _reading_statements(sql: str) -> list[duckdb.Statement]:
     return statements
 
 
-def connect(warehouse: str | Path) -> duckdb.DuckDBPyConnection:
+def connect(warehouse: Warehouse) -> duckdb.DuckDBPyConnection:
     """An in-memory connection holding a view per table over the warehouse's current files,
     able to read those files and nothing else, with its configuration locked."""
     try:
-        root = storage.location(warehouse)
-        found = storage.is_file(storage.join(root, MANIFEST)) or storage.is_file(storage.join(root, DATABASE_NAME))
+        found = storage.is_file(warehouse.path(MANIFEST)) or storage.is_file(warehouse.path(DATABASE_NAME))
     except (OSError, ValueError) as exc:
         raise SqlError(f"cannot read warehouse {warehouse}: {_one_line(str(exc))}") from None
     if not found:
-        raise SqlError(f"no warehouse at {root} (no {MANIFEST}); run `llara-data run` first")
+        raise SqlError(f"no warehouse at {warehouse} (no {MANIFEST}); run `llara-data run` first")
     con = duckdb.connect(config={"autoinstall_known_extensions": False, "autoload_known_extensions": False})
     try:
-        create_views(root, con)
-        con.execute("SET allowed_directories = [?]", [root.rstrip("/") + "/"])
+        create_views(warehouse, con)
+        con.execute("SET allowed_directories = [?]", [warehouse.root.rstrip("/") + "/"])
         con.execute("SET enable_external_access = false")
         con.execute("SET enable_progress_bar = false")
         con.execute("SET lock_configuration = true")
     except duckdb.Error as exc:
         con.close()
-        raise SqlError(f"cannot read warehouse {root}: {_one_line(str(exc))}") from None
+        raise SqlError(f"cannot read warehouse {warehouse}: {_one_line(str(exc))}") from None
     return con
 
 
@@ -102,7 +102,7 @@ def _batches(result: duckdb.DuckDBPyConnection, batch_rows: int) -> Iterator[lis
 
 
 @contextmanager
-def stream(warehouse: str | Path, sql: str, batch_rows: int = BATCH_ROWS) -> Iterator[tuple[list[str], Iterator[list[Row]]]]:
+def stream(warehouse: Warehouse, sql: str, batch_rows: int = BATCH_ROWS) -> Iterator[tuple[list[str], Iterator[list[Row]]]]:
     """(columns, batches of rows) of a reading statement (the last, if several), fetched a
     batch at a time so a result of any size runs in flat memory; errors are SqlError."""
     statements = _reading_statements(sql)  # refused before the warehouse is opened
@@ -114,12 +114,12 @@ def stream(warehouse: str | Path, sql: str, batch_rows: int = BATCH_ROWS) -> Ite
         con.close()
 
 
-def query(warehouse: str | Path, sql: str) -> tuple[list[str], list[Row]]:
+def query(warehouse: Warehouse, sql: str) -> tuple[list[str], list[Row]]:
     """Run a reading statement and hold its (small) result; anything else is refused."""
     return queries(warehouse, [sql])[0]
 
 
-def queries(warehouse: str | Path, sqls: Sequence[str]) -> list[tuple[list[str], list[Row]]]:
+def queries(warehouse: Warehouse, sqls: Sequence[str]) -> list[tuple[list[str], list[Row]]]:
     """`query` for several statements over one connection, so the views are made once."""
     checked = [_reading_statements(sql) for sql in sqls]
     con = connect(warehouse)

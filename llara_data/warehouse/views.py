@@ -21,6 +21,7 @@ from pathlib import Path
 import duckdb
 
 from llara_data import storage
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import current_files
 from llara_data.warehouse.tables import PARTITIONS, SCHEMAS
 
@@ -32,7 +33,7 @@ def _sql_string(text: str) -> str:
     return "'" + text.replace("'", "''") + "'"
 
 
-def view_sql(warehouse: str | Path, name: str, con: duckdb.DuckDBPyConnection) -> str:
+def view_sql(warehouse: Warehouse, name: str, con: duckdb.DuckDBPyConnection) -> str:
     """The CREATE VIEW statement for one table."""
     files = current_files(warehouse, name)
     if files:
@@ -49,23 +50,21 @@ def view_sql(warehouse: str | Path, name: str, con: duckdb.DuckDBPyConnection) -
     return f"CREATE OR REPLACE VIEW {name} AS SELECT {columns} WHERE false"
 
 
-def create_views(warehouse: str | Path, con: duckdb.DuckDBPyConnection) -> None:
+def create_views(warehouse: Warehouse, con: duckdb.DuckDBPyConnection) -> None:
     """A view per table, in `con` (DuckDB reads the files as it makes a view: a remote
     warehouse's filesystem is registered with `con` for that), and `warehouse_info`."""
-    root = storage.location(warehouse)
-    if storage.is_remote(root):
-        con.register_filesystem(storage.filesystem(root))
+    if warehouse.remote:
+        con.register_filesystem(warehouse.store)
     for name in SCHEMAS:
-        con.execute(view_sql(root, name, con))
-    con.execute(f"CREATE OR REPLACE VIEW {INFO_VIEW} AS SELECT {_sql_string(root)} AS root")
+        con.execute(view_sql(warehouse, name, con))
+    con.execute(f"CREATE OR REPLACE VIEW {INFO_VIEW} AS SELECT {_sql_string(warehouse.root)} AS root")
 
 
-def built_for(warehouse: str | Path) -> str | None:
+def built_for(warehouse: Warehouse) -> str | None:
     """The root the warehouse's `llara.duckdb` was built for (None: no database, or one made
     before `warehouse_info` existed, or unreadable)."""
-    root = storage.location(warehouse)
-    database = storage.join(root, DATABASE_NAME)
-    if storage.is_remote(root) or not os.path.isfile(database):
+    database = warehouse.path(DATABASE_NAME)
+    if warehouse.remote or not os.path.isfile(database):
         return None  # a remote database is only for outside clients; sql builds its own views
     try:
         con = duckdb.connect(database, read_only=True)
@@ -80,33 +79,31 @@ def built_for(warehouse: str | Path) -> str | None:
     return found[0] if found else None
 
 
-def refresh_if_moved(warehouse: str | Path) -> bool:
+def refresh_if_moved(warehouse: Warehouse) -> bool:
     """Rebuild `llara.duckdb` when it was built for another location (the warehouse was
     copied or moved); True when it did. A warehouse this user cannot write is left as it is."""
-    root = storage.location(warehouse)
-    before = built_for(root)
-    if before is None or before == root:
+    before = built_for(warehouse)
+    if before is None or before == warehouse.root:
         return False
     try:
-        publish_views(root)
+        publish_views(warehouse)
     except OSError:
         return False
     return True
 
 
-def publish_views(warehouse: str | Path) -> str:
+def publish_views(warehouse: Warehouse) -> str:
     """(Re)write `<warehouse>/llara.duckdb` with a view per table; atomic by rename (or by
     one upload)."""
-    root = storage.location(warehouse)
-    scratch_dir = None if storage.is_remote(root) else root  # a local rename stays on one disk
+    scratch_dir = None if warehouse.remote else warehouse.root  # a local rename stays on one disk
     with tempfile.TemporaryDirectory(prefix=".views-", dir=scratch_dir) as scratch:
         database = Path(scratch) / DATABASE_NAME
         con = duckdb.connect(str(database))
         try:
-            create_views(root, con)
+            create_views(warehouse, con)
             con.execute("CHECKPOINT")
         finally:
             con.close()
-        final = storage.join(root, DATABASE_NAME)
+        final = warehouse.path(DATABASE_NAME)
         storage.put(database, final)
     return final

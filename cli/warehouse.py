@@ -1,5 +1,6 @@
 """The commands that read a warehouse without running the pipeline: `report`, `export`,
-`check` and `sql`. None of them starts Prefect; `export` writes only its own --out folder.
+`check` and `sql`; and `migrate`, which upgrades an older one's layout in place. None of
+them starts Prefect; `export` writes only its own --out folder.
 """
 
 from __future__ import annotations
@@ -9,15 +10,16 @@ import os
 import sys
 from pathlib import Path
 
-from llara_data.cli.common import Command, Parser, fail
 from llara_data.config import DEFAULT_WAREHOUSE
+from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.sql import FORMATS, SqlError, render, statement_text, stream, write_result
+from llara_data_cli.common import Command, Parser, describe, fail, warehouse_flag
 
 AUX_CONFIG_HELP = "a training mixture's auxiliary configuration: A, B, C, D, A* or D*"
 
 
 def _add_report_flags(report: argparse.ArgumentParser) -> None:
-    report.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
+    report.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
     report.add_argument("--format", choices=("table", "markdown"), default="table")
     report.add_argument("--html", type=Path, metavar="FILE", help="write the report as one self-contained page of charts")
 
@@ -29,7 +31,7 @@ def _add_export_targets(export: argparse.ArgumentParser) -> None:
     llava.add_argument("--aux-config", help=AUX_CONFIG_HELP)
     llava.add_argument("--out", type=Path, required=True, help="directory to create")
     llava.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
-    llava.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
+    llava.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
     hf = export_sub.add_parser("hf", help="Hugging Face datasets Parquet in chat format (images + messages), for TRL")
     hf.add_argument("--dataset", required=True, help="e.g. inbc")
     hf.add_argument("--aux-config", help=AUX_CONFIG_HELP)
@@ -37,18 +39,36 @@ def _add_export_targets(export: argparse.ArgumentParser) -> None:
     hf.add_argument("--validation", type=float, default=0.1, help="fraction of episodes held out (default 0.1)")
     hf.add_argument("--seed", type=int, default=0, help="seed of the train/validation split (default 0)")
     hf.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
-    hf.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
+    hf.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
 
 
 def _add_check_flags(check: argparse.ArgumentParser) -> None:
-    check.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
+    check.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
 
 
 def _add_sql_flags(sql: argparse.ArgumentParser) -> None:
     sql.add_argument("statement", nargs="?", help='e.g. "SELECT dataset, count(*) FROM conversations GROUP BY 1"; - reads stdin')
     sql.add_argument("--file", type=Path, help="read the query from this file instead")
-    sql.add_argument("--warehouse", type=str, default=DEFAULT_WAREHOUSE)
+    sql.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
     sql.add_argument("--format", choices=FORMATS, default="table")
+
+
+def _add_migrate_flags(migrate: argparse.ArgumentParser) -> None:
+    migrate.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
+    migrate.add_argument("--wait", action="store_true", help="wait for a run that holds the warehouse, instead of failing")
+
+
+def cmd_migrate(args: argparse.Namespace) -> int:
+    """Upgrade the warehouse to this llara-data's layout format, in one line."""
+    from llara_data.warehouse.manifest import WarehouseBusy, WarehouseFormatError
+    from llara_data.warehouse.migrate import NotAWarehouse, migrate
+
+    try:
+        migrated = migrate(args.warehouse, wait=args.wait)
+    except (NotAWarehouse, WarehouseBusy, WarehouseFormatError, OSError) as exc:  # a full disk names the file
+        fail(describe(exc))
+    print(f"llara-data: {migrated.line()}")
+    return 0
 
 
 def cmd_sql(args: argparse.Namespace) -> int:
@@ -95,7 +115,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report_html(warehouse: str, out: Path) -> int:
+def _report_html(warehouse: Warehouse, out: Path) -> int:
     try:
         from llara_data.warehouse.report_html import write_html
     except ImportError:
@@ -154,3 +174,4 @@ REPORT = Command(
 EXPORT = Command("export", "export a dataset to a trainer's format", _add_export_targets, cmd_export)
 CHECK = Command("check", "re-derive every answer from the boxes and actions tables; list mismatches", _add_check_flags, cmd_check)
 SQL = Command("sql", "a read-only SQL query over the warehouse", _add_sql_flags, cmd_sql)
+MIGRATE = Command("migrate", "upgrade a warehouse of an older layout format in place", _add_migrate_flags, cmd_migrate)

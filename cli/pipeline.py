@@ -9,10 +9,14 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
-from dataclasses import fields, replace
 from pathlib import Path
 
-from llara_data.cli.common import (
+from llara_data.config import CORES, DEFAULT_DATASETS, DEFAULT_WAREHOUSE, RunConfig, load_file, validate, workers_notice
+from llara_data.datasets import registry
+from llara_data.stages.plan import Plan
+from llara_data.warehouse.layout import Warehouse
+from llara_data.warehouse.manifest import WarehouseBusy, WarehouseFormatError
+from llara_data_cli.common import (
     RUN_FAILED,
     Command,
     Parser,
@@ -23,19 +27,8 @@ from llara_data.cli.common import (
     split_csv,
     start_embedded_server,
     wait_for_prefect,
+    warehouse_flag,
 )
-from llara_data.config import (
-    CORES,
-    DEFAULT_DATASETS,
-    DEFAULT_WAREHOUSE,
-    ConfigError,
-    RunConfig,
-    load_file,
-    validate,
-    workers_notice,
-)
-from llara_data.datasets import registry
-from llara_data.warehouse.manifest import WarehouseBusy, WarehouseFormatError
 
 REJECTS_HINT = 'llara-data sql "SELECT * FROM rejects"'
 WAREHOUSE_HELP = f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})"
@@ -54,7 +47,7 @@ def add_run_flags(run: argparse.ArgumentParser) -> None:
         type=split_csv,
         help=registry.datasets_help(),
     )
-    run.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    run.add_argument("--warehouse", type=warehouse_flag, help=WAREHOUSE_HELP)
     run.add_argument("--workers", type=int, help=WORKERS_HELP)
     run.add_argument("--runner", choices=("local", "dask"), help="local (default) or dask, through prefect-dask")
     run.add_argument("--address", dest="dask_address", help="Dask scheduler address for --runner dask, e.g. tcp://host:8786")
@@ -93,7 +86,7 @@ def _add_pipeline_flags(run: argparse.ArgumentParser) -> None:
 
 
 def _add_import_flags(imp: argparse.ArgumentParser) -> None:
-    imp.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    imp.add_argument("--warehouse", type=warehouse_flag, help=WAREHOUSE_HELP)
     imp.add_argument("--datasets", type=split_csv, help="comma-separated datasets (default: all that apply)")
     imp.add_argument("--seed", type=int, help="template seed (default 0)")
     imp.add_argument("--workers", type=int, help=WORKERS_HELP)
@@ -117,7 +110,7 @@ def _add_import_sources(imp: argparse.ArgumentParser) -> None:
 
 
 def _add_annotate_flags(annotate: argparse.ArgumentParser) -> None:
-    annotate.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    annotate.add_argument("--warehouse", type=warehouse_flag, help=WAREHOUSE_HELP)
     annotate.add_argument("--workers", type=int, help=WORKERS_HELP)
     _add_writer_flags(annotate)
 
@@ -130,7 +123,7 @@ def _add_generate_flags(generate: argparse.ArgumentParser) -> None:
     )
     generate.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
     generate.add_argument("--seed", type=int, help="template seed (default 0)")
-    generate.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
+    generate.add_argument("--warehouse", type=warehouse_flag, help=WAREHOUSE_HELP)
     generate.add_argument("--workers", type=int, help=WORKERS_HELP)
     generate.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 0)")
     _add_subset_flag(generate)
@@ -149,22 +142,18 @@ def _run_config(args: argparse.Namespace) -> RunConfig:
     from llara_data.version import code_version
 
     settings: dict[str, object] = load_file(args.config) if getattr(args, "config", None) else {}
-    for f in fields(RunConfig):
-        value = getattr(args, f.name, None)
+    for name in RunConfig.model_fields:
+        value = getattr(args, name, None)
         if value is not None:
-            settings[f.name] = str(value) if isinstance(value, Path) else value
-    try:
-        config = RunConfig(**settings)  # type: ignore[arg-type]
-    except TypeError as exc:
-        raise ConfigError(f"bad configuration: {exc}") from None
-    config = validate(config, {name: cls.levels for name, cls in TASKS.items()}, sorted(GENERATORS))
+            settings[name] = value.root if isinstance(value, Warehouse) else value
+    config = validate(RunConfig.from_settings(settings), {name: cls.levels for name, cls in TASKS.items()}, sorted(GENERATORS))
     notice = workers_notice(settings.get("workers"), config)
     if notice:
         print(notice, file=sys.stderr)
-    return replace(config, code_version=code_version())
+    return config.with_(code_version=code_version())
 
 
-def _break_stale_lock(args: argparse.Namespace, warehouse: str) -> None:
+def _break_stale_lock(args: argparse.Namespace, warehouse: Warehouse) -> None:
     """With --break-lock, remove a dead run's lock from the warehouse and say whose it was."""
     if not getattr(args, "break_lock", False):
         return
@@ -177,16 +166,6 @@ def _break_stale_lock(args: argparse.Namespace, warehouse: str) -> None:
     print(f"  lock      removed the writer lock of {removed}" if removed else "  lock      no lock to break", flush=True)
 
 
-def _header(config: RunConfig, command: str) -> str:
-    if config.source == "sim":
-        what = f"{', '.join(config.tasks)} x {config.episodes_per_task} episodes"
-    elif config.source == "warehouse":
-        what = f"{', '.join(config.datasets)}" if config.stage == "generate" else "every MCAP file it holds"
-    else:
-        what = f"{len(config.inputs)} input{'s' * (len(config.inputs) != 1)}"
-    return f"llara-data {command} {config.run_id}: {what}"
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     """Check the input, take the warehouse, then run the flow and print its summary. The
     embedded server (if the run needs one) starts once the warehouse is taken, and boots
@@ -194,21 +173,22 @@ def cmd_run(args: argparse.Namespace) -> int:
     from llara_data.warehouse.manifest import writer_lock
 
     config = run_config(args)
-    _break_stale_lock(args, config.warehouse)
+    plan, warehouse = Plan.of(config), Warehouse(config.warehouse)  # normalised by run_config
+    _break_stale_lock(args, warehouse)
     server_line = prepare_prefect()
     with contextlib.ExitStack() as held:
         try:
-            held.enter_context(writer_lock(config.warehouse, wait=getattr(args, "wait", False)))
+            held.enter_context(writer_lock(warehouse, wait=getattr(args, "wait", False)))
         except (WarehouseBusy, WarehouseFormatError) as exc:
             fail(str(exc))
         server = start_embedded_server()
-        from llara_data_flows.pipeline import RunFailed, command_of, run_pipeline
+        from llara_data_flows.pipeline import RunFailed, run_pipeline
 
-        command = command_of(config)
+        command = plan.command
         try:
-            print(_header(config, command), flush=True)
+            print(plan.header(), flush=True)
             print(server_line, flush=True)
-            wait_for_prefect(server, config.workers if config.runner == "local" else 1)
+            wait_for_prefect(server, plan.workers)
             summary = run_pipeline(config)
         except (WarehouseBusy, WarehouseFormatError) as exc:
             fail(str(exc))
@@ -218,7 +198,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             return report_failure(command, exc, _left_behind(recorded=False))
     print()
     print("\n".join(summary.lines()))
-    if config.source not in ("sim", "warehouse") and not summary.usable:
+    if plan.imports and not summary.usable:
         rejected = f"{summary.rejects} rejected: see `{REJECTS_HINT}`"
         print(f"llara-data: 0 of {summary.inputs} inputs usable; {rejected}", file=sys.stderr)
         return RUN_FAILED
@@ -261,7 +241,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     """Re-derive datasets and mixtures over what the warehouse holds."""
     from llara_data.warehouse.holdings import annotated_parts, datasets_by_part
 
-    warehouse = args.warehouse or DEFAULT_WAREHOUSE
+    warehouse = args.warehouse or Warehouse.at(DEFAULT_WAREHOUSE)
     if not annotated_parts(warehouse):
         fail(f"no annotated episodes in warehouse {warehouse}; make some with `llara-data run` or `llara-data import`")
     args.source, args.stage = "warehouse", "generate"

@@ -1,5 +1,6 @@
 """The local runner's worker processes: the flow's tasks run in threads and hand their one
-library call to these.
+library call to these. No Prefect here: the pool is plain `concurrent.futures`, started
+by the command line (`start_forkserver`) and by the flows (`worker_processes`).
 
 Prefect's own process pool starts every worker as a fresh interpreter that imports Prefect
 and the whole flow, then runs Prefect's task engine there for each task: on two cores,
@@ -122,10 +123,10 @@ def stop_now() -> None:
         os.kill(tracker._pid, signal.SIGKILL)
 
 
-def call(function: Callable[..., T], *args: object) -> T:
-    """`function(*args)` in one of the run's worker processes, or here when it has none (one
-    worker, or a task running on a Dask worker)."""
-    return function(*args) if _pool is None else _pool.submit(function, *args).result()
+def call(function: Callable[..., T], *args: object, **kwargs: object) -> T:
+    """`function(*args, **kwargs)` in one of the run's worker processes, or here when it has
+    none (one worker, or a task running on a Dask worker)."""
+    return function(*args, **kwargs) if _pool is None else _pool.submit(function, *args, **kwargs).result()
 
 
 def call_apart(workers: int, function: Callable[..., T], *args: object, **kwargs: object) -> T:

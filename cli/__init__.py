@@ -2,26 +2,27 @@
 
     pipeline   run, collect, import, annotate, generate (the flow, now)
     schedule   serve, deploy (the flow, on a Prefect server's schedule)
-    warehouse  report, export, check, sql (read what a warehouse holds)
+    warehouse  report, export, check, sql (read what a warehouse holds), migrate (upgrade its layout)
     audit      audit (a Rerun recording of chosen episodes)
     evaluate   eval (a policy, scored in the simulator)
     common     exit codes, one-line errors, Prefect's environment, stop signals
 
 A user's mistake (bad flag, unknown task, unwritable warehouse, refused SQL) prints one
 line on stderr and exits 2; nothing is written before the input has been checked. This
-package is the top layer: nothing in `llara_data` imports it, and it imports Prefect (and
-the flows) only inside the commands that run them.
+package (`cli/` in the repository) is the top layer, above the library and its flows:
+nothing imports it, and it imports Prefect (and the flows) only inside the commands that
+run them, so `llara-data --help` stays quick.
 """
 
 from __future__ import annotations
 
 import gc
 
-from llara_data import storage
-from llara_data.cli import pipeline, schedule, warehouse
-from llara_data.cli.audit import AUDIT
-from llara_data.cli.common import Command, Parser, fail, handle_stop_signals
-from llara_data.cli.evaluate import EVAL
+from llara_data.warehouse.layout import Warehouse
+from llara_data_cli import pipeline, schedule, warehouse
+from llara_data_cli.audit import AUDIT
+from llara_data_cli.common import Command, Parser, handle_stop_signals
+from llara_data_cli.evaluate import EVAL
 
 # In the order `llara-data --help` lists them.
 COMMANDS: tuple[Command, ...] = (
@@ -33,6 +34,7 @@ COMMANDS: tuple[Command, ...] = (
     EVAL,
     warehouse.CHECK,
     warehouse.SQL,
+    warehouse.MIGRATE,
 )
 
 
@@ -49,18 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     """One command, its exit code returned (what tests call in-process)."""
     args = build_parser().parse_args(argv)
     handle_stop_signals()
-    if getattr(args, "warehouse", None) is not None:  # a path or URL, checked before any command runs
-        try:
-            args.warehouse = storage.location(args.warehouse)
-        except ValueError as exc:
-            fail(str(exc))
+    if isinstance(getattr(args, "warehouse", None), Warehouse):  # `--warehouse` (`common.warehouse_flag`)
         _follow_a_move(args.warehouse)
     run = next(command.run for command in COMMANDS if command.name == args.command)
     return run(args)
 
 
 def console() -> int:
-    """The `llara-data` console script and `python -m llara_data.cli`: `main`, then an exit
+    """The `llara-data` console script and `python -m llara_data_cli`: `main`, then an exit
     that does not wait for the garbage collector. A run leaves millions of objects behind
     (Prefect's, pyarrow's, pandas'), and the interpreter's last collections at exit would
     walk them all, about 0.4 s after a run has printed its summary; frozen first, they are
@@ -71,7 +69,7 @@ def console() -> int:
     return code
 
 
-def _follow_a_move(warehouse: str) -> None:
+def _follow_a_move(warehouse: Warehouse) -> None:
     """A warehouse copied or moved gets its `llara.duckdb` rebuilt for where it now is, so
     a plain DuckDB client opening it reads this copy's files."""
     from llara_data.warehouse.views import refresh_if_moved

@@ -15,8 +15,8 @@ from pathlib import Path
 
 from llara_data import storage
 from llara_data.audit.viewer import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_WEB_PORT
-from llara_data.cli.common import Command, fail, split_csv
 from llara_data.config import DEFAULT_WAREHOUSE
+from llara_data_cli.common import Command, fail, split_csv, warehouse_flag
 
 
 def _port(text: str) -> int:
@@ -47,7 +47,7 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     )  # fmt: skip
     parser.add_argument(
         "--warehouse",
-        type=str,
+        type=warehouse_flag,
         default=DEFAULT_WAREHOUSE,
         metavar="DIR",
         help=f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})",

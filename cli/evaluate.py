@@ -25,7 +25,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from llara_data.cli.common import (
+from llara_data.config import CORES, DEFAULT_WAREHOUSE
+from llara_data_cli.common import (
     RUN_FAILED,
     Command,
     checked_config,
@@ -35,8 +36,8 @@ from llara_data.cli.common import (
     split_csv,
     start_embedded_server,
     wait_for_prefect,
+    warehouse_flag,
 )
-from llara_data.config import CORES, DEFAULT_WAREHOUSE
 
 if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-data --help` stays quick
     from llara_data.policy.evaluation import EvalConfig
@@ -80,7 +81,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
         help=f"openai: retries of a timeout, connection error, 429 or 5xx (default {DEFAULT_RETRIES})")  # fmt: skip
     add("--max-tokens", type=int, default=DEFAULT_MAX_TOKENS, metavar="N",
         help=f"openai: longest answer in tokens (default {DEFAULT_MAX_TOKENS})")  # fmt: skip
-    add("--warehouse", type=str, default=DEFAULT_WAREHOUSE, metavar="DIR",
+    add("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE, metavar="DIR",
         help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")  # fmt: skip
     add("--out", type=Path, metavar="FILE.rrd", help="the recording (default <warehouse>/audit/eval-<run_id>.rrd)")
     add("--record", type=int, default=3, metavar="N", help="episodes per task and partition in the recording (default 3; 0 none)")
@@ -123,7 +124,7 @@ def _config(args: argparse.Namespace) -> EvalConfig:
         random_on_parse_failure=args.random_on_parse_failure,
         action_prompt=args.action_prompt,
         templates_dir=args.templates_dir,
-        warehouse=str(args.warehouse),
+        warehouse=args.warehouse.root,
         out=None if args.out is None else str(args.out),
         record=args.record,
         workers=args.workers,

@@ -10,9 +10,9 @@ import argparse
 import os
 from typing import TYPE_CHECKING
 
-from llara_data.cli.common import Command, fail
-from llara_data.cli.pipeline import add_run_flags, run_config
 from llara_data.config import RunConfig
+from llara_data_cli.common import Command, fail
+from llara_data_cli.pipeline import add_run_flags, run_config
 
 if TYPE_CHECKING:
     from prefect.schedules import Schedule
@@ -70,7 +70,9 @@ def cmd_deploy(args: argparse.Namespace) -> int:
     print(f"  pool        {pool}")
     print(f"  schedule    {args.cron} ({args.timezone or 'UTC'})")
     print(f"  entrypoint  {deployed.entrypoint} (the installed package)")
-    settings = ", ".join(f"{k}={','.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in deployed.parameters.items())
+    settings = ", ".join(
+        f"{k}={','.join(map(str, v)) if isinstance(v, list | tuple) else v}" for k, v in deployed.parameters.items()
+    )
     print(f"  parameters  config (run {config.run_id}): {settings or 'the defaults'}")
     print(f"Runs wait in the pool until a worker takes them:  prefect worker start --pool {deployed.pool}")
     print(f"Run one now:  prefect deployment run {deployed.name}")

@@ -18,10 +18,11 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, TypeVar
 
-from llara_data import storage
-from llara_data.cli import embedded_server
-from llara_data.cli.embedded_server import EmbeddedServer
+from llara_data import storage, workers
 from llara_data.config import ConfigError, RunConfig
+from llara_data.warehouse.layout import Warehouse
+from llara_data_cli import embedded_server
+from llara_data_cli.embedded_server import EmbeddedServer
 
 if TYPE_CHECKING:
     from llara_data.policy.evaluation import EvalConfig
@@ -77,15 +78,22 @@ def split_csv(text: str) -> tuple[str, ...]:
     return tuple(t.strip() for t in text.split(",") if t.strip())
 
 
-def writable_location(warehouse: str) -> str:
-    """The warehouse as a location, once it is known writable; else one line and exit 2."""
-    from llara_data.warehouse.layout import check_writable
-
+def warehouse_flag(where: str) -> Warehouse:
+    """`--warehouse`: a path or fsspec URL, normalised once, here at the command line's edge."""
     try:
-        check_writable(warehouse)
-        return storage.location(warehouse)
+        return Warehouse.at(where)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def writable(where: str) -> Warehouse:
+    """The warehouse at `where`, once it is known writable; else one line and exit 2."""
+    try:
+        warehouse = Warehouse.at(where)
+        warehouse.check_writable()
+        return warehouse
     except (OSError, ValueError) as exc:
-        fail(f"warehouse {warehouse} is not writable: {getattr(exc, 'strerror', None) or exc}")
+        fail(f"warehouse {where} is not writable: {getattr(exc, 'strerror', None) or exc}")
 
 
 def checked_config(build: Callable[[], Config]) -> Config:
@@ -95,7 +103,8 @@ def checked_config(build: Callable[[], Config]) -> Config:
         config = build()
     except ConfigError as exc:
         fail(str(exc))
-    return replace(config, warehouse=writable_location(config.warehouse))
+    root = writable(config.warehouse).root
+    return config.with_(warehouse=root) if isinstance(config, RunConfig) else replace(config, warehouse=root)
 
 
 def describe(exc: BaseException | None) -> str:
@@ -148,13 +157,11 @@ def start_embedded_server() -> EmbeddedServer | None:
 IMPORT_WHILE_WAITING = ("pyarrow.dataset", "fastapi.encoders")
 
 
-def wait_for_prefect(server: EmbeddedServer | None, workers: int) -> None:
-    """Start the forkserver of a run's `workers` (`llara_data_flows.workers`), then wait
+def wait_for_prefect(server: EmbeddedServer | None, count: int) -> None:
+    """Start the forkserver of a run's `workers` (`llara_data.workers`), then wait
     until the embedded server (if this command started one) answers: the forkserver's
     imports fill the core the server's boot leaves idle."""
-    from llara_data_flows.workers import start_forkserver
-
-    start_forkserver(workers)
+    workers.start_forkserver(count)
     for module in IMPORT_WHILE_WAITING:
         with contextlib.suppress(ImportError):  # only ahead of time: whoever needs it imports it then
             importlib.import_module(module)
@@ -212,10 +219,8 @@ def _stop_children() -> None:
     for lock in held_remote_locks():
         with contextlib.suppress(Exception):
             storage.remove(lock)
-    workers = sys.modules.get("llara_data_flows.workers")
     with contextlib.suppress(Exception):
-        if workers is not None:
-            workers.stop_now()
+        workers.stop_now()
     embedded_server.stop_all()
     server_class = getattr(sys.modules.get("prefect.server.api.server"), "SubprocessASGIServer", None)
     for instance in list(getattr(server_class, "_instances", {}).values()):
