@@ -104,7 +104,7 @@ def checked_config(build: Callable[[], Config]) -> Config:
     except ConfigError as exc:
         fail(str(exc))
     root = writable(config.warehouse).root
-    return config.with_(warehouse=root) if isinstance(config, RunConfig) else replace(config, warehouse=root)
+    return config.replace(warehouse=root) if isinstance(config, RunConfig) else replace(config, warehouse=root)
 
 
 def describe(exc: BaseException | None) -> str:

@@ -150,7 +150,7 @@ def _run_config(args: argparse.Namespace) -> RunConfig:
     notice = workers_notice(settings.get("workers"), config)
     if notice:
         print(notice, file=sys.stderr)
-    return config.with_(code_version=code_version())
+    return config.replace(code_version=code_version())
 
 
 def _break_stale_lock(args: argparse.Namespace, warehouse: Warehouse) -> None:

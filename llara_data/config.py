@@ -116,14 +116,14 @@ class RunConfig(BaseModel):
         """The configuration as recorded in `runs.config_json`."""
         return json.dumps(self.model_dump(), sort_keys=True, default=list)
 
-    def with_(self, **changes: Any) -> RunConfig:
+    def replace(self, **changes: Any) -> RunConfig:
         """A copy with `changes`, checked like any configuration."""
         return RunConfig(**{**self.model_dump(), **changes})
 
     def with_code_version(self) -> RunConfig:
         """The configuration as a run records it: with the version of the code that runs it
         (a deployment's parameters leave it out)."""
-        return self if self.code_version else self.with_(code_version=code_version())
+        return self if self.code_version else self.replace(code_version=code_version())
 
 
 _FLAGS = {"templates_dir": "templates", "audit_episodes": "audit", "dask_address": "address"}  # as the flags say it
@@ -244,4 +244,4 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
     if config.dask_address and config.runner != "dask":
         raise ConfigError("--address is for --runner dask")
     images = str(Path(config.images).resolve()) if config.images else None
-    return config.with_(tasks=tasks, inputs=inputs, images=images, workers=min(config.workers, MAX_WORKERS))
+    return config.replace(tasks=tasks, inputs=inputs, images=images, workers=min(config.workers, MAX_WORKERS))

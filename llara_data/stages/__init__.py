@@ -1,1 +1,2 @@
-"""The pipeline's stages as plain functions; flows wrap each as a Prefect task."""
+"""The pipeline's stages as plain functions, the plan that orders them (`plan`) and the
+typed results they pass on (`results`); flows wrap each stage's work as Prefect tasks."""
