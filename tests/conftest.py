@@ -7,12 +7,15 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 
 from llara_data.cli.common import PREFECT_DEFAULTS
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH, Action, Episode, ObjectInfo, Observation, PromptAsset, View
 from llara_data.text.coordinates import table_to_front_pixel
 
@@ -25,13 +28,21 @@ for _key, _value in PREFECT_DEFAULTS.items():
 BLOCK, BOWL, OTHER = 5, 6, 7
 
 
-@pytest.fixture(scope="session", autouse=True)
+# What a test that did not ask for a Prefect server talks to: a closed loopback port, so a
+# flow it starts by mistake (in a subprocess) fails at once, naming the fixture to ask for,
+# instead of starting an embedded server of its own for ten seconds.
+NO_SERVER_URL = "http://127.0.0.1:9/api-ask-for-the-prefect_server-fixture"
+
+
+@pytest.fixture(scope="session")
 def prefect_server_for_commands(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
-    """One real Prefect server for every `llara-data` command the tests run in a subprocess
-    (they inherit PREFECT_API_URL): an embedded server of their own would cost each command
-    about ten seconds to start and stop. The embedded path keeps its own tests, which drop
-    the variable (`test_packaging`, the console's default run in `test_cli`). Yields the
-    environment for processes that talk to it (`serve`, `deploy`, a worker)."""
+    """One real Prefect server for every `llara-data` command the end-to-end tests run in a
+    subprocess (they inherit PREFECT_API_URL): an embedded server of their own would cost
+    each command about ten seconds to start and stop. Started the first time a test asks
+    for it (`prefect_server`, `harness`), so a session of unit tests starts none. The
+    embedded path keeps its own tests, which drop the variable (`test_packaging`, the
+    console's default run in `test_cli`). Yields the environment for processes that talk
+    to it (`serve`, `deploy`, a worker)."""
     from prefect_server import prefect_server
 
     with prefect_server(tmp_path_factory.mktemp("prefect-server")) as env:
@@ -40,6 +51,21 @@ def prefect_server_for_commands(tmp_path_factory: pytest.TempPathFactory) -> Ite
             yield {**os.environ}
         finally:
             os.environ.pop("PREFECT_API_URL", None)
+
+
+@pytest.fixture
+def prefect_server(prefect_server_for_commands: dict[str, str], monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
+    """What an end-to-end test asks for (`pytestmark = pytest.mark.usefixtures("prefect_server")`):
+    the session's server, named by PREFECT_API_URL for the commands it runs."""
+    monkeypatch.setenv("PREFECT_API_URL", prefect_server_for_commands["PREFECT_API_URL"])
+    return prefect_server_for_commands
+
+
+@pytest.fixture(autouse=True)
+def _no_prefect_server_unless_asked(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Unit tests run without a Prefect server: one that did not ask for it sees NO_SERVER_URL."""
+    if not {"prefect_server", "prefect_server_for_commands", "harness"} & set(request.fixturenames):
+        monkeypatch.setenv("PREFECT_API_URL", NO_SERVER_URL)
 
 
 @pytest.fixture(scope="module")
@@ -167,3 +193,41 @@ def make_episode(seed: int = 0) -> Episode:
 @pytest.fixture
 def episode() -> Episode:
     return make_episode()
+
+
+@contextmanager
+def registered_dataset(spec: DatasetSpec) -> Iterator[DatasetSpec]:
+    """`registry.register(spec)` for the duration: a test's dataset, as a plugin would add it,
+    gone again afterwards (the registry keeps no way to remove one: nothing else needs it)."""
+    from llara_data.datasets import registry
+
+    specs, generators = dict(registry._SPECS), dict(registry.GENERATORS)
+    registry.register(spec)
+    try:
+        yield spec
+    finally:
+        registry._SPECS.clear()
+        registry._SPECS.update(specs)
+        registry.GENERATORS.clear()
+        registry.GENERATORS.update(generators)
+
+
+def annotate_files(
+    mcap_paths: list[str], warehouse: str | Path, part: str, run_id: str, convention: str = "llara", attempt: str | None = None
+) -> dict[str, int]:
+    """The rows the annotate stage writes for one part from its MCAP files (unreadable ones
+    become `rejects` rows), without its unit key; rows per table."""
+    from llara_data.stages.annotate import PartRows
+
+    rows = PartRows(warehouse, run_id, convention)
+    for path in mcap_paths:
+        rows.add_file(path)
+    return rows.write(part, attempt)
+
+
+def table_index(table: pa.Table) -> Callable[[str], pa.Table]:
+    """A `mixtures.Index` over a table of conversations (sample_id, dataset, variant), e.g. a
+    DuckDB or pyarrow scan, where `mixtures.warehouse_index` reads the warehouse's files."""
+    import pyarrow.compute as pc
+
+    return lambda dataset: table.filter(pc.equal(table["dataset"], dataset)).select(["sample_id", "variant"])

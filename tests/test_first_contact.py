@@ -21,6 +21,8 @@ from llara_data.text.templates import DEFAULT_DIR
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import run_pipeline
 
+pytestmark = pytest.mark.usefixtures("prefect_server")  # end to end: commands run flows
+
 CLI = Path(sys.executable).with_name("llara-data")
 COUNT_BY_DATASET = "SELECT dataset, count(*) AS n FROM conversations GROUP BY 1 ORDER BY 1"
 

@@ -20,6 +20,8 @@ from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.sql import query
 from llara_data.warehouse.tables import SCHEMAS
 
+pytestmark = pytest.mark.usefixtures("prefect_server")  # end to end: commands run flows
+
 CLI = Path(sys.executable).with_name("llara-data")
 SNAPSHOT = "SELECT dataset, episode_id, step, frame, human, gpt FROM conversations ORDER BY ALL"
 

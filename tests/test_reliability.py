@@ -24,6 +24,8 @@ from llara_data.warehouse.manifest import MANIFEST, writer_lock
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import RunFailed, run_pipeline
 
+pytestmark = pytest.mark.usefixtures("prefect_server")  # end to end: commands run flows
+
 CLI = Path(sys.executable).with_name("llara-data")
 SMALL = ("--episodes-per-task", "1", "--datasets", "inbc,loc", "--audit", "1")
 COUNTS = "SELECT dataset, count(*) FROM conversations GROUP BY 1 ORDER BY 1"

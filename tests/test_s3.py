@@ -23,6 +23,8 @@ from prefect_server import CLI, free_port, start, stop, wait_http
 from llara_data import storage
 from llara_data.warehouse.manifest import LOCK, WarehouseBusy, break_lock, writer_lock
 
+pytestmark = pytest.mark.usefixtures("prefect_server")  # end to end: commands run flows
+
 MOTO = Path(sys.executable).with_name("moto_server")
 CREDENTIALS = {
     "AWS_ACCESS_KEY_ID": "testing",
