@@ -14,7 +14,7 @@ from llara_data.datasets import dinbc, dinbc_l, inbc, rt2, rt2_image
 from llara_data.datasets.bc import state_at
 from llara_data.datasets.check import check_warehouse
 from llara_data.datasets.inputs import EpisodeTables, load_episodes
-from llara_data.datasets.mixtures import CONFIGS, mixtures, table_index, warehouse_index, write_mixtures
+from llara_data.datasets.mixtures import configurations, mixtures, warehouse_index, write_mixtures
 from llara_data.datasets.registry import DATASETS, GENERATORS
 from llara_data.datasets.samples import Context, human
 from llara_data.datasets.subsets import quotas, select_episodes
@@ -24,7 +24,7 @@ from llara_data.text.rt2 import decode, decode_table
 from llara_data.text.rt2 import parse_steps as token_steps
 from llara_data.text.templates import Templates
 from llara_data.warehouse.parquet import read_table, write_rows
-from tests.conftest import BLOCK, OTHER, make_episode
+from tests.conftest import BLOCK, OTHER, make_episode, table_index
 
 
 def _write_part(warehouse: Path, part: str, seeds: list[int]) -> None:
@@ -220,7 +220,7 @@ def rows_id(warehouse: Path, dataset: str, i: int) -> str:
 def test_mixtures_nest_cap_and_keep_trajectory_frames_for_star(warehouse: Path) -> None:
     index = read_table(warehouse, "conversations").select(["sample_id", "dataset", "variant"])
     tables = {t["config"][0].as_py(): t for t in mixtures(warehouse_index(warehouse), 0, "run")}
-    assert set(tables) == {f"{m}+{c}" for m in ("inbc", "dinbc", "dinbc_l") for c in CONFIGS}
+    assert set(tables) == {f"{m}+{c}" for m in ("inbc", "dinbc", "dinbc_l") for c in configurations()}
     variant = dict(zip(index["sample_id"].to_pylist(), index["variant"].to_pylist(), strict=True))
 
     def ids(config: str, dataset: str) -> set[str]:

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from llara_data.datasets.mixtures import CONFIGS, mixtures, table_index
+from llara_data.datasets.mixtures import configurations, mixtures
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.tables import SCHEMAS
+from tests.conftest import table_index
 
 
 def _index() -> pa.Table:
@@ -23,8 +24,9 @@ def test_mixtures_come_one_config_per_arrow_table_and_write_as_their_rows(tmp_pa
     tables = mixtures(table_index(_index()), 3, "run")
     first = next(tables)  # an iterator: each config is built when asked for, not all at once
     seen = [first, *tables]
-    assert [t["config"][0].as_py() for t in seen] == [f"inbc+{c}" for c in CONFIGS]
-    for table, (aux, trajectory_only) in zip(seen, CONFIGS.values(), strict=True):
+    configs = configurations()
+    assert [t["config"][0].as_py() for t in seen] == [f"inbc+{c}" for c in configs]
+    for table, (aux, trajectory_only) in zip(seen, configs.values(), strict=True):
         assert table.schema == SCHEMAS["mixtures"] and set(table["config"].to_pylist()) == {table["config"][0].as_py()}
         datasets = table["dataset"].to_pylist()
         assert datasets == ["inbc"] * 5 + [d for d in aux for _ in range(datasets.count(d))]
@@ -39,3 +41,9 @@ def test_mixtures_come_one_config_per_arrow_table_and_write_as_their_rows(tmp_pa
     (a,) = write_rows(tmp_path / "a", "mixtures", seen[-1], "mix")
     (b,) = write_rows(tmp_path / "b", "mixtures", seen[-1].to_pylist(), "mix")
     assert Path(a).read_bytes() == Path(b).read_bytes()
+
+
+def test_the_paper_configurations_come_from_the_auxiliary_datasets_specs() -> None:
+    a, b, c = ("loc", "det"), ("loc", "det", "act", "fut"), ("loc", "det", "act", "fut", "spa")
+    d = (*c, "temp")
+    assert configurations() == {"A": (a, False), "B": (b, False), "C": (c, False), "D": (d, False), "A*": (a, True), "D*": (d, True)}

@@ -47,7 +47,7 @@ ORACLE_BOXES = "oracle-boxes"
 def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Declare the eval flags on `parser` (the `eval` subparser) and return it."""
     from llara_data.policy.openai_client import DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
-    from llara_data.policy.prompting import DATASETS
+    from llara_data.datasets.registry import eval_datasets
 
     parser.description = (
         "Evaluate a policy in closed loop: each step it gets the training query of the live state and the "
@@ -63,7 +63,7 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add("--episodes-per-task", "--episodes", dest="episodes", type=int, default=20, metavar="N",
         help="episodes per task and partition (default 20; --episodes is the same flag)")  # fmt: skip
     add("--seed", type=int, default=0, metavar="S", help="first evaluation seed, offset by 1e9 from training seeds (default 0)")
-    add("--dataset", default="inbc", choices=DATASETS, help="query format (default inbc)")
+    add("--dataset", default="inbc", choices=eval_datasets(), help="query format (default inbc)")
     add("--describe", metavar="HOW",
         help="reference images by names (inbc, rt2), oracle-boxes (dinbc's default), or a detector module:attr")  # fmt: skip
     add("--drop-prob", type=float, default=0.0, metavar="P", help="ignore each action with probability P (default 0)")

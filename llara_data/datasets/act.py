@@ -47,4 +47,5 @@ SPEC = DatasetSpec(
     rank=60,
     audit_rank=80,
     pools=(NAME, INSTRUCTION_POOL),
+    mixtures=("B", "C", "D", "D*"),
 )

@@ -19,7 +19,9 @@ from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of
 from llara_data.text.describe import Describer
 from llara_data.text.formats import action, num, obj, step
-from llara_data.text.parse import ParsedAction, parse_steps
+from llara_data.datasets.spec import Move
+from llara_data.text.coordinates import front_norm_to_table
+from llara_data.text.parse import ParsedAction, parse_action, parse_steps
 
 PLACEHOLDER = re.compile(r"\{(\w+)\}")
 NO_HISTORY = "no-history"
@@ -35,13 +37,19 @@ class PolicyState:
     prompt_assets: Mapping[str, Row]  # placeholder -> prompt_assets row (kind, object_ids)
     reference_boxes: Mapping[str, Sequence[Row]]  # placeholder -> its reference image's front-view boxes
     history: Sequence[Row]  # actions rows already done, in order
-    episode_id: str = ""  # names the reference images (frame refs) for a describer
 
 
 # (state, placeholder, its prompt_assets row) -> the text standing for the reference image
 Reference = Callable[[PolicyState, str, Row], str]
 # (actions row, object name or None for the history form) -> one action as text
 ActionWriter = Callable[[Row, str | None], str]
+
+
+def text_move(answer: str) -> Move:
+    """The first action of a LLaRA text answer, its points back on the table (to the centre
+    of their pixels); raises ParseError when the answer holds none."""
+    parsed = parse_action(answer)
+    return front_norm_to_table(*parsed.pick), front_norm_to_table(*parsed.place), parsed.rotation_deg
 
 
 def state_at(ep: EpisodeTables, t: int) -> PolicyState:
@@ -52,7 +60,6 @@ def state_at(ep: EpisodeTables, t: int) -> PolicyState:
         prompt_assets=ep.prompt_assets,
         reference_boxes={name: ep.boxes_in(name) for name in ep.prompt_assets},
         history=ep.actions[:t],
-        episode_id=ep.episode["episode_id"],
     )
 
 

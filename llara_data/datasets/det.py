@@ -8,7 +8,7 @@ from llara_data.datasets.answers import scene_problems
 from llara_data.datasets.dinbc import scene_of
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of, variant_of
-from llara_data.datasets.spec import SIMULATED_AND_VIMA, DatasetSpec
+from llara_data.datasets.spec import MIXTURES, SIMULATED_AND_VIMA, DatasetSpec
 from llara_data.text.describe import Describer
 from llara_data.text.parse import parse_scene
 
@@ -41,4 +41,5 @@ SPEC = DatasetSpec(
     audit_rank=70,
     pools=(NAME,),
     sources=(*SIMULATED_AND_VIMA, "coco"),
+    mixtures=MIXTURES,
 )

@@ -46,4 +46,5 @@ SPEC = DatasetSpec(
     rank=70,
     audit_rank=90,
     pools=(NAME,),
+    mixtures=("B", "C", "D", "D*"),
 )

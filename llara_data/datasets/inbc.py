@@ -23,10 +23,11 @@ from llara_data.datasets.bc import (
     generate_bc,
     name_reference,
     option_variant,
+    text_move,
 )
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
-from llara_data.datasets.spec import DatasetSpec
+from llara_data.datasets.spec import DatasetSpec, Evaluation
 from llara_data.text.templates import Templates
 
 NAME = "inbc"
@@ -80,5 +81,11 @@ SPEC = DatasetSpec(
     audit_rank=10,
     pools=(INSTRUCTION_POOL,),
     variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
-    evaluable=True,
+    evaluation=Evaluation(
+        query=lambda state, _describe, instruction: query(state, instruction or ""),
+        read=text_move,
+        write=action_text,
+        describe="names",
+        instruction_pool=INSTRUCTION_POOL,
+    ),
 )

@@ -9,7 +9,7 @@ from collections.abc import Iterable, Iterator
 from llara_data.datasets.answers import box_matches
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of, variant_of
-from llara_data.datasets.spec import SIMULATED_AND_VIMA, DatasetSpec
+from llara_data.datasets.spec import MIXTURES, SIMULATED_AND_VIMA, DatasetSpec
 from llara_data.text.describe import Describer
 from llara_data.text.formats import located, num, obj
 from llara_data.text.parse import parse_located
@@ -49,4 +49,5 @@ SPEC = DatasetSpec(
     audit_rank=60,
     pools=(NAME,),
     sources=(*SIMULATED_AND_VIMA, "coco"),
+    mixtures=MIXTURES,
 )

@@ -3,6 +3,10 @@
     A  = loc, det        B = A + act, fut        C = B + spa        D = C + temp
     A* = A and D* = D built from trajectory frames only (variant "*": no reference images)
 
+Which auxiliary datasets a configuration holds is written in their specs (`spec.mixtures`,
+e.g. spa's ("C", "D", "D*")), so a new auxiliary dataset joins the configurations it names
+with no change here; `configurations` reads them, in the registry's order.
+
 For each main dataset (inbc, dinbc, dinbc_l) present, every configuration becomes one
 `mixtures` config, e.g. "inbc+A" or "dinbc+D*": all of the main dataset's default samples
 (dinbc_l's "describe" samples included), and from each auxiliary dataset at most
@@ -26,29 +30,24 @@ import pyarrow.compute as pc
 from llara_data import storage
 from llara_data.datasets import registry
 from llara_data.datasets.samples import TRAJECTORY
+from llara_data.datasets.spec import MIXTURES, TRAJECTORY_ONLY
 from llara_data.ids import stable_seed
 from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.tables import SCHEMAS
 
-CONFIGS: dict[str, tuple[tuple[str, ...], bool]] = {
-    "A": (("loc", "det"), False),
-    "B": (("loc", "det", "act", "fut"), False),
-    "C": (("loc", "det", "act", "fut", "spa"), False),
-    "D": (("loc", "det", "act", "fut", "spa", "temp"), False),
-    "A*": (("loc", "det"), True),
-    "D*": (("loc", "det", "act", "fut", "spa", "temp"), True),
-}
+Configurations = Mapping[str, tuple[tuple[str, ...], bool]]  # config -> (its auxiliary datasets, trajectory-only)
 MAIN_VARIANTS = ("", "describe")  # a main dataset's samples that go into its mixtures
 INDEX_COLUMNS = ["sample_id", "variant"]
 
 Index = Callable[[str], pa.Table]  # dataset -> its samples' sample_id and variant
 
 
-def table_index(table: pa.Table) -> Index:
-    """An index over a table of the conversations (sample_id, dataset, variant), e.g. a
-    DuckDB or pyarrow scan."""
-    return lambda dataset: table.filter(pc.equal(table["dataset"], dataset)).select(INDEX_COLUMNS)
+def configurations() -> dict[str, tuple[tuple[str, ...], bool]]:
+    """Every configuration of `spec.MIXTURES`: the auxiliary datasets whose specs name it
+    (in rank order), and whether it is built from trajectory frames only."""
+    specs = registry.specs()
+    return {c: (tuple(s.name for s in specs if c in s.mixtures), c.endswith(TRAJECTORY_ONLY)) for c in MIXTURES}
 
 
 def warehouse_index(warehouse: str | Path, attempt: str | None = None) -> Index:
@@ -80,12 +79,14 @@ def mixtures(
     seed: int,
     run_id: str,
     ratios: Mapping[str, float] | None = None,
-    configs: Mapping[str, tuple[tuple[str, ...], bool]] = CONFIGS,
+    configs: Configurations | None = None,
 ) -> Iterator[pa.Table]:
     """`mixtures` rows (config, sample_id, dataset, run_id), one table per (main dataset,
-    configuration) with the main samples first, then each auxiliary dataset's, each sorted."""
-    ratios = ratios or {}
-    mains = {m: ids for m in registry.MAIN_DATASETS if len(ids := _ids(index, m, MAIN_VARIANTS))}
+    configuration) with the main samples first, then each auxiliary dataset's, each sorted.
+    `configs` defaults to the specs' `configurations`."""
+    ratios, configs = ratios or {}, configurations() if configs is None else configs
+    main_datasets = [s.name for s in registry.specs() if s.role == "main"]
+    mains = {m: ids for m in main_datasets if len(ids := _ids(index, m, MAIN_VARIANTS))}
     largest = max((len(ids) for ids in mains.values()), default=0)
     prefixes: dict[tuple[str, bool], np.ndarray] = {}
     for aux, trajectory_only in configs.values():

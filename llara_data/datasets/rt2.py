@@ -7,16 +7,17 @@ as dinbc does (the paper's D-RT-2; variant "d").
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import partial
 
 from llara_data.datasets.bc import PolicyState, Reference, build_query, generate_bc, name_reference
 from llara_data.datasets.dinbc import box_reference
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
-from llara_data.datasets.spec import Checker, DatasetSpec
+from llara_data.datasets.spec import Checker, DatasetSpec, Evaluation, Move
 from llara_data.text.describe import Describer
-from llara_data.text.rt2 import encode_table, parse_steps, tokens_text
+from llara_data.text.parse import ParseError
+from llara_data.text.rt2 import decode_table, encode_table, parse_steps, tokens_text
 
 NAME = "rt2"
 DESCRIBED = "d"
@@ -31,6 +32,22 @@ def tokens(a: Row) -> list[int]:
 def writer(encode: Callable[[Row], list[int]]) -> Callable[[Row, str | None], str]:
     """An action writer that writes token ids (names play no part)."""
     return lambda a, _name: tokens_text(encode(a))
+
+
+def token_reader(decode_step: Callable[[Sequence[int]], Move]) -> Callable[[str], Move]:
+    """An answer reader for token answers: the first step's ids, through `decode_step`;
+    it raises ParseError for an answer without steps, a wrong count or an id out of range."""
+
+    def read(answer: str) -> Move:
+        steps = parse_steps(answer)
+        if not steps:
+            raise ParseError(f"no 'Step k: t1 t2 t3 t4 t5' in {answer[:80]!r}")
+        try:
+            return decode_step(steps[0][1])
+        except ValueError as exc:
+            raise ParseError(str(exc)) from None
+
+    return read
 
 
 def query(state: PolicyState, references: str = "names", history: bool = True) -> str:
@@ -82,5 +99,9 @@ SPEC = DatasetSpec(
     rank=100,
     audit_rank=40,
     variants={DESCRIBED: partial(generate, references="boxes")},
-    evaluable=True,
+    evaluation=Evaluation(
+        query=lambda state, describe, _instruction: query(state, describe),
+        read=token_reader(decode_table),
+        write=writer(tokens),
+    ),
 )

@@ -4,15 +4,16 @@ written as token ids (the paper's D-inBC-RT-2 with `references="boxes"`)."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from functools import partial
 
 from llara_data.datasets.bc import PolicyState, build_query
 from llara_data.datasets.inputs import EpisodeTables, Row
-from llara_data.datasets.rt2 import DESCRIBED, REFERENCES, check_tokens, generate_tokens, writer
+from llara_data.datasets.rt2 import DESCRIBED, REFERENCES, check_tokens, generate_tokens, token_reader, writer
 from llara_data.datasets.samples import Context
-from llara_data.datasets.spec import DatasetSpec
-from llara_data.text.rt2 import encode_image
+from llara_data.datasets.spec import DatasetSpec, Evaluation, Move
+from llara_data.text.coordinates import front_norm_to_table
+from llara_data.text.rt2 import decode, encode_image
 
 NAME = "rt2_image"
 
@@ -20,6 +21,12 @@ NAME = "rt2_image"
 def tokens(a: Row) -> list[int]:
     """The five token ids of one action, positions from the front image."""
     return encode_image(a["pick_xy"], a["place_xy"], a["rotation_deg"])
+
+
+def image_move(ids: Sequence[int]) -> Move:
+    """One step's ids as a move: their front-image points back on the table."""
+    pick, place, rotation = decode(ids)
+    return front_norm_to_table(*pick), front_norm_to_table(*place), rotation
 
 
 def query(state: PolicyState, references: str = "names", history: bool = True) -> str:
@@ -41,5 +48,9 @@ SPEC = DatasetSpec(
     rank=110,
     audit_rank=50,
     variants={DESCRIBED: partial(generate, references="boxes")},
-    evaluable=True,
+    evaluation=Evaluation(
+        query=lambda state, describe, _instruction: query(state, describe),
+        read=token_reader(image_move),
+        write=writer(tokens),
+    ),
 )

@@ -71,4 +71,5 @@ SPEC = DatasetSpec(
     rank=80,
     audit_rank=100,
     pools=(NAME,),
+    mixtures=("C", "D", "D*"),
 )

@@ -75,4 +75,5 @@ SPEC = DatasetSpec(
     rank=90,
     audit_rank=110,
     pools=(NAME,),
+    mixtures=("D", "D*"),
 )

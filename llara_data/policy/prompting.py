@@ -1,42 +1,32 @@
 """Per dataset, how a policy is asked and how its answer is read back.
 
 A policy trained on a dataset expects that dataset's query and answers in that dataset's
-form, so each `Dialect` asks with the dataset's own public `query` (never a copy of it) and
-writes an answer with the dataset's own action writer; it reads an answer back with the
-matching parser: LLaRA text (`policy.text_action`) for inbc and dinbc, token ids (`text.rt2`) for
-rt2 (table frame) and rt2_image (image frame). The primitive is the task's end effector's
-(VIMA-Bench's robot has one tool per task; token ids carry none, and a text answer's verb
-does not change the tool).
+form, so a `Dialect` is built from the dataset's own `spec.Evaluation` (its public query,
+its answer reader and its action writer), never from a copy of them, and knows no dataset
+by name: an evaluable dataset added as a module is evaluated like the shipped ones. The
+primitive is the task's end effector's (VIMA-Bench's robot has one tool per task; token
+ids carry none, and a text answer's verb does not change the tool).
 
 The optional action prompt (the paper's inference-time ablation) is a sentence from the
-`action_prompt` pool placed before the dataset's instruction; rt2 queries have no
-instruction, so they take none.
+`action_prompt` pool placed before the dataset's instruction; a dataset whose queries have
+no instruction (rt2) takes none.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
-from llara_data.datasets import bc, dinbc, inbc, registry, rt2, rt2_image
+from llara_data.datasets import registry
+from llara_data.datasets.bc import PolicyState
+from llara_data.datasets.spec import DESCRIPTIONS, Evaluation
 from llara_data.episode import Action
-from llara_data.policy.actions import Row, clip_to_image, image_action, table_action
-from llara_data.policy.text_action import action_from_text
+from llara_data.policy.actions import Row, clip_to_image, table_action
 from llara_data.text.formats import step
-from llara_data.text.parse import ParseError
-from llara_data.text.rt2 import decode, decode_table, parse_steps
 from llara_data.text.templates import Templates
 
-DATASETS = registry.eval_datasets()
-DESCRIPTIONS = ("names", "boxes")  # how reference images are written: object names, or boxes
 ACTION_PROMPT_POOL = "action_prompt"
 PRIMITIVES = {"suction": "pick_place", "spatula": "push"}  # end effector -> primitive
-WRITERS: dict[str, bc.ActionWriter] = {
-    "inbc": bc.action_text,
-    "dinbc": bc.action_text,
-    "rt2": rt2.writer(rt2.tokens),
-    "rt2_image": rt2.writer(rt2_image.tokens),
-}
 
 
 @dataclass(frozen=True)
@@ -45,7 +35,7 @@ class Dialect:
 
     dataset: str
     describe: str  # "names" or "boxes"
-    query: Callable[[bc.PolicyState, str | None], str]  # (state, action prompt) -> query text
+    query: Callable[[PolicyState, str | None], str]  # (state, action prompt) -> query text
     read: Callable[[str, int, str], Action]  # (answer, step, primitive) -> its first action
 
     def parse(self, text: str, step_index: int, end_effector: str) -> Action:
@@ -54,68 +44,41 @@ class Dialect:
         return clip_to_image(self.read(text, step_index, PRIMITIVES[end_effector]))
 
 
+def evaluation(dataset: str) -> Evaluation:
+    """The evaluation side of `dataset`'s spec; ValueError for a dataset no policy can be scored through."""
+    found = registry.spec(dataset).evaluation if dataset in registry.GENERATORS else None
+    if found is None:
+        raise ValueError(f"unknown dataset {dataset!r} for evaluation; known: {', '.join(registry.eval_datasets())}")
+    return found
+
+
 def answer_step(dataset: str, row: Row, name: str | None, k: int) -> str:
     """Step `k` of an answer in `dataset`'s form, as its training answers write it."""
-    return step(k, WRITERS[dataset](row, name))
-
-
-def _read_text(text: str, step_index: int, primitive: str) -> Action:
-    return replace(action_from_text(text, step_index), primitive=primitive)
-
-
-def _first_tokens(text: str) -> list[int]:
-    steps = parse_steps(text)
-    if not steps:
-        raise ParseError(f"no 'Step k: t1 t2 t3 t4 t5' in {text[:80]!r}")
-    return steps[0][1]
-
-
-def _read_table_tokens(text: str, step_index: int, primitive: str) -> Action:
-    try:
-        pick, place, rotation = decode_table(_first_tokens(text))
-    except ValueError as exc:  # a wrong count of tokens, or one outside the bins
-        raise ParseError(str(exc)) from None
-    return table_action(step_index, primitive, pick, place, rotation)
-
-
-def _read_image_tokens(text: str, step_index: int, primitive: str) -> Action:
-    try:
-        pick, place, rotation = decode(_first_tokens(text))
-    except ValueError as exc:
-        raise ParseError(str(exc)) from None
-    return image_action(step_index, primitive, pick, place, rotation)
+    return step(k, evaluation(dataset).write(row, name))
 
 
 def dialect(dataset: str, describe: str | None = None, templates: Templates | None = None) -> Dialect:
     """The dialect of `dataset`; `describe` defaults to the dataset's own (inbc names, dinbc
     boxes, rt2 names). Raises ValueError for a combination no dataset was built with."""
-    if dataset not in DATASETS:
-        raise ValueError(f"unknown dataset {dataset!r} for evaluation; known: {', '.join(DATASETS)}")
-    own = {"inbc": "names", "dinbc": "boxes"}.get(dataset)
-    describe = describe or own or "names"
+    spec = evaluation(dataset)
+    describe = describe or spec.describe or "names"
     if describe not in DESCRIPTIONS:
         raise ValueError(f"unknown description {describe!r}; known: {', '.join(DESCRIPTIONS)}")
-    if own is not None and describe != own:
-        other = "dinbc" if own == "names" else "inbc"
-        raise ValueError(f"{dataset} describes reference images by {own}; use --dataset {other} for {describe}")
+    if spec.describe is not None and describe != spec.describe:
+        others = [name for name in registry.eval_datasets() if evaluation(name).describe == describe]
+        raise ValueError(f"{dataset} describes reference images by {spec.describe}; use --dataset {' or '.join(others)} for {describe}")
     templates = templates or Templates()
-    if dataset in ("inbc", "dinbc"):
-        instruction = inbc.instruction(templates)
-        build = inbc.query if dataset == "inbc" else dinbc.query
+    instruction = templates.pool(spec.instruction_pool).templates[0] if spec.instruction_pool else None
 
-        def text_query(state: bc.PolicyState, prompt: str | None) -> str:
-            return build(state, f"{prompt} {instruction}" if prompt else instruction)
-
-        return Dialect(dataset, describe, text_query, _read_text)
-    module = rt2 if dataset == "rt2" else rt2_image
-
-    def token_query(state: bc.PolicyState, prompt: str | None) -> str:
-        if prompt:
+    def ask(state: PolicyState, prompt: str | None) -> str:
+        if prompt and instruction is None:
             raise ValueError(f"{dataset} queries have no instruction to add an action prompt to")
-        return module.query(state, describe)
+        return spec.query(state, describe, f"{prompt} {instruction}" if prompt else instruction)
 
-    read = _read_table_tokens if dataset == "rt2" else _read_image_tokens
-    return Dialect(dataset, describe, token_query, read)
+    def read(text: str, step_index: int, primitive: str) -> Action:
+        return table_action(step_index, primitive, *spec.read(text))
+
+    return Dialect(dataset, describe, ask, read)
 
 
 def action_prompts(templates: Templates | None = None) -> tuple[str, ...]:
