@@ -72,6 +72,7 @@ class RunConfig:
     def run_id(self) -> str:
         """Content id of the fields that decide the rows (not where, how fast, or what is audited)."""
         decisive = {k: v for k, v in asdict(self).items() if k not in HOW_NOT_WHAT and not (k in COUNT_WHEN_SET and v is None)}
+        decisive["datasets"] = registry.run_id_datasets(self.source, self.datasets)  # a new default dataset changes no id
         return stable_id("run", json.dumps(decisive, sort_keys=True, default=list))
 
     def to_json(self) -> str:

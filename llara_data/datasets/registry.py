@@ -8,15 +8,16 @@ option sets, `dataset:variant` (the paper's ablations and baselines, e.g. `inbc:
 An option set writes its own part files (`part_name`), so a run may generate a dataset and
 its variants side by side without one replacing the other.
 
-`DATASETS`, `MAIN_DATASETS` and `AUX_DATASETS` describe the shipped datasets, fixed at
-import; `GENERATORS` and the functions also see datasets added later with `register`
-(a test's or a plugin's).
+`DATASETS` and `MAIN_DATASETS` describe the shipped datasets, fixed at import;
+`GENERATORS` and the functions also see datasets added later with `register` (a test's or
+a plugin's).
 """
 
 from __future__ import annotations
 
 import importlib
 import pkgutil
+from collections.abc import Iterable
 
 from llara_data.datasets.spec import DatasetSpec, Generator
 
@@ -95,26 +96,36 @@ def audit_order() -> tuple[str, ...]:
     return tuple(s.name for s in sorted(_SPECS.values(), key=lambda s: (s.audit_rank, s.name)))
 
 
+# The datasets there were when run ids were first given out (f8c9f05). A configuration that
+# asks for its source's default datasets counts only these in its run id: a dataset that
+# joins the defaults later is a change of code, which the units' keys follow, so the ids of
+# configurations that did not ask for it, and the `run_id` their rows carry, stay as they were.
+FIRST_DATASETS = frozenset(
+    ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image", "coco_rotation", "coco_put_on_top")
+)
+
+
+def run_id_datasets(source: str, datasets: Iterable[str]) -> tuple[str, ...]:
+    """The datasets a run id counts: those asked for, or of its source's defaults
+    (`import_defaults`; a warehouse's stages default to a simulated run's) the FIRST_DATASETS."""
+    asked = tuple(datasets)
+    if asked != import_defaults("sim" if source == "warehouse" else source):
+        return asked
+    return tuple(name for name in asked if name in FIRST_DATASETS)
+
+
 def eval_datasets() -> tuple[str, ...]:
     """The datasets whose query and answer format a policy can be scored through."""
     return tuple(s.name for s in specs() if s.evaluable)
 
 
-def help_lines() -> list[str]:
-    """One line per dataset for the command-line help: name, summary, option sets."""
-    lines = []
-    for s in specs():
-        options = f" (also {', '.join(f'{s.name}:{v}' for v in s.variants)})" if s.variants else ""
-        lines.append(f"  {s.name:<16} {s.summary}{options}")
-    return lines
-
-
 def datasets_help() -> str:
-    """The help text of a run's --datasets flag."""
+    """The help text of a run's --datasets flag: its defaults, every other dataset, the option sets."""
     defaults = import_defaults("sim")
+    others = [s.name for s in specs() if s.name not in defaults]
     variants = [name for name in GENERATORS if ":" in name]
     return (
-        f"comma-separated datasets (default all {len(defaults)}: {', '.join(defaults)}); "
+        f"comma-separated datasets (default all {len(defaults)}: {', '.join(defaults)}; also {', '.join(others)}); "
         f"dataset:variant for the ablations: {', '.join(variants)}"
     )
 
@@ -127,14 +138,6 @@ def register(new: DatasetSpec) -> DatasetSpec:
     return new
 
 
-def unregister(name: str) -> None:
-    """Remove a dataset `register` added."""
-    del _SPECS[name]
-    GENERATORS.clear()
-    GENERATORS.update(_generators(_SPECS))
-
-
 GENERATORS: dict[str, Generator] = _generators(_SPECS)
 DATASETS: tuple[str, ...] = import_defaults("sim")  # a simulated run's datasets, the eleven of the paper
 MAIN_DATASETS: tuple[str, ...] = tuple(s.name for s in specs() if s.role == "main")
-AUX_DATASETS: tuple[str, ...] = tuple(s.name for s in specs() if s.role == "auxiliary")
