@@ -15,6 +15,7 @@ from llara_data.datasets import rt2, rt2_image
 from llara_data.episode import Action
 from llara_data.policy.prompting import dialect
 from llara_data.sim.poses import IDENTITY, yaw_quaternion
+from llara_data.text.parse import ParseError
 from llara_data.text.rt2 import decode, decode_table, encode_image, encode_table
 
 CENTRE = (0.5, 0.0, 0.0)  # the table's centre: both values 0.5, 127.5 rounds to 128
@@ -69,3 +70,13 @@ def test_a_counter_clockwise_turn_of_the_poses_is_a_high_token(yaw_deg: float, t
     assert rt2.tokens(row)[4] == token and rt2_image.tokens(row)[4] == token
     back = dialect("rt2").parse(f"Step 1: {' '.join(map(str, rt2.tokens(row)))}", 0, "suction")
     assert round(action_row(back)["rotation_deg"]) == -yaw_deg
+
+
+@pytest.mark.parametrize("outside", [30999, 31256])
+def test_a_token_next_to_the_256_ids_is_refused_not_decoded(outside: int) -> None:
+    """31255 is the last id (value 1); 31256 would decode to 256/255, outside [0, 1]."""
+    assert decode([31000, 31255, 31000, 31255, 31128])[0] == (0.0, 1.0)
+    with pytest.raises(ValueError, match=f"token {outside} is outside 31000..31255"):
+        decode([31128, 31128, 31128, 31128, outside])
+    with pytest.raises(ParseError, match="outside"):
+        dialect("rt2_image").parse(f"Step 1: {outside} 31128 31128 31128 31128", 0, "suction")

@@ -139,3 +139,25 @@ def test_one_writer_at_a_time(tmp_path: Path) -> None:
         assert "in use by another run" in refused.stdout, refused.stdout + refused.stderr
     taken = subprocess.run([sys.executable, "-c", other, str(tmp_path)], capture_output=True, text=True)
     assert taken.stdout.strip() == "got it", taken.stdout + taken.stderr
+
+
+def test_a_remote_lock_broken_and_retaken_is_left_to_its_new_holder(tmp_path: Path) -> None:
+    """An object store's lock is an object: a run whose lock was broken (`--break-lock`) and
+    taken by another run must not delete that run's lock when it ends."""
+    import json
+
+    from llara_data import storage
+    from llara_data.warehouse.manifest import LOCK, writer_lock
+
+    root = f"memory://llara-lock-{tmp_path.name}/wh"
+    lock = storage.join(root, LOCK)
+    with writer_lock(root):
+        mine = json.loads(storage.read_text(lock))
+        storage.remove(lock)  # broken by hand, as --break-lock does
+        newcomer = {**mine, "token": "the-new-holder"}
+        assert storage.create_exclusive(lock, json.dumps(newcomer).encode())
+    assert json.loads(storage.read_text(lock)) == newcomer  # still the new holder's
+    storage.remove(lock)
+    with writer_lock(root):
+        pass
+    assert not storage.exists(lock)  # its own lock, it does remove
