@@ -243,18 +243,6 @@ def put(local_file: str | Path, loc: str) -> None:
         Path(local_file).unlink()
 
 
-@contextmanager
-def local_copy(loc: str) -> Iterator[Path]:
-    """A local path holding the file at `loc`: the file itself, or a temporary download."""
-    if not is_remote(loc):
-        yield Path(loc)
-        return
-    with tempfile.TemporaryDirectory(prefix="llara-data-") as scratch:
-        target = Path(scratch) / basename(loc)
-        filesystem(loc).get_file(_path(loc), str(target))
-        yield target
-
-
 def remove(loc: str, missing_ok: bool = True) -> None:
     try:
         filesystem(loc).rm_file(_path(loc))

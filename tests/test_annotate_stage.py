@@ -9,11 +9,11 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
 from llara_data.config import Shard
 from llara_data.record import write_episode
-from llara_data.stages.annotate import TABLES, annotate_shard
+from llara_data.stages.annotate import TABLES
 from llara_data.stages.collect import AnnotateAs, collect_shard
 from llara_data.stages.units import annotate_code, annotate_key
 from llara_data.warehouse.parquet import read_table
-from tests.conftest import make_episode
+from tests.conftest import annotate_files, make_episode
 from tests.test_record import rewrite
 
 
@@ -37,7 +37,7 @@ def test_bad_files_are_rejected_with_reasons_and_good_ones_annotated(tmp_path: P
     missing = tmp_path / "missing.mcap"
     paths = [str(p) for p in (good, truncated, garbage, no_episode, mismatch, missing)]
 
-    counts = annotate_shard(paths, tmp_path / "wh", "p0", "run")
+    counts = annotate_files(paths, tmp_path / "wh", "p0", "run")
 
     assert counts["episodes"] == 1 and counts["rejects"] == 5
     rejects = {Path(r["source_path"]).name: r for r in read_table(tmp_path / "wh", "rejects").to_pylist()}
@@ -55,7 +55,7 @@ def test_hidden_objects_are_recorded_per_frame(tmp_path: Path) -> None:
     episode = make_episode(0)
     for view in episode.observations[1].views.values():
         view.segm[view.segm == 7] = 1  # the second red block is hidden at step 1
-    annotate_shard([str(write_episode(episode, tmp_path / "e.mcap"))], tmp_path / "wh", "p0", "run")
+    annotate_files([str(write_episode(episode, tmp_path / "e.mcap"))], tmp_path / "wh", "p0", "run")
     frames = {(r["frame"], r["view"]): r for r in read_table(tmp_path / "wh", "frames").to_pylist()}
     assert frames[("1", "front")]["hidden_object_ids"] == [7]
     assert frames[("0", "front")]["hidden_object_ids"] == []
@@ -80,7 +80,7 @@ def test_a_shard_annotated_while_collected_has_the_rows_of_one_annotated_from_it
         for path, copy in zip(paths, copies, strict=True):
             copy.parent.mkdir(parents=True, exist_ok=True)
             copy.write_bytes(Path(path).read_bytes())
-        assert annotate_shard([str(c) for c in copies], late, shard.key, "run", attempt="a1") == counts
+        assert annotate_files([str(c) for c in copies], late, shard.key, "run", attempt="a1") == counts
     for table in (*TABLES, "rejects"):
         assert read_table(early, table, attempt="a1").equals(read_table(late, table, attempt="a1")), table
 

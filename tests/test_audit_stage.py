@@ -21,11 +21,10 @@ from llara_data.audit.viewer import start_web_viewer, stop, web_viewer_url
 from llara_data.cli.audit import add_audit_arguments, cmd_audit
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
-from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.audit import audit_warehouse, sample_episodes
 from llara_data.warehouse.layout import mcap_path
 from llara_data.warehouse.parquet import read_table, write_rows
-from tests.conftest import make_episode
+from tests.conftest import annotate_files, make_episode
 
 RERUN = Path(sys.executable).with_name("rerun")
 TASKS = ("task_a", "task_b")
@@ -45,7 +44,7 @@ def _build(warehouse: Path, mcap_dir: Path | None = None) -> list[str]:
                 path = (mcap_dir / f"{eid}.mcap") if mcap_dir else mcap_path(warehouse, task, eid)
                 paths.append(write_episode(episode, path))
                 ids.append(eid)
-    annotate_shard(paths, warehouse, "p0", "run")
+    annotate_files(paths, warehouse, "p0", "run")
     conversations = []
     for eid in ids:
         for step in range(2):

@@ -16,7 +16,7 @@ from llara_data.record.mcap_writer import write_episode
 from llara_data.warehouse.manifest import MANIFEST, commit
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.views import DATABASE_NAME, publish_views
-from tests.conftest import make_episode
+from tests.conftest import annotate_files, make_episode
 
 ATTEMPT = "20990101T000000000000x1"
 
@@ -287,7 +287,6 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     from llara_data.datasets.check import check_rows, check_warehouse
     from llara_data.datasets.inputs import load_episodes
     from llara_data.importers import import_coco
-    from llara_data.stages.annotate import annotate_shard
     from llara_data.stages.generate import generate_unit
 
     (tmp_path / "img").mkdir()
@@ -307,7 +306,7 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     (tmp_path / "boxes.json").write_text(json.dumps(coco))
     warehouse = tmp_path / "wh"
     summary = import_coco(tmp_path / "boxes.json", tmp_path / "img", warehouse, "run")
-    annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    annotate_files(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     made = {
         name: generate_unit(name, warehouse, {"p0": ""}, 0, "run", None, ATTEMPT)[0]
         for name in ("coco_rotation", "coco_put_on_top")

@@ -21,9 +21,9 @@ from llara_data.datasets.samples import Context
 from llara_data.importers import Imported, Rejected, import_coco, iter_coco_episodes
 from llara_data.importers.coco import PixelBox, boxes_mask
 from llara_data.record import read_episode
-from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.warehouse.parquet import read_table
+from tests.conftest import annotate_files
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
 CATEGORIES = [{"id": 1, "name": "duck"}, {"id": 2, "name": "cupcake"}, {"id": 3, "name": "green pepper"}]
@@ -113,7 +113,7 @@ def test_import_and_annotate_store_the_sizes_and_boxes(coco: Path, tmp_path: Pat
     assert summary.rejects == [] and len(summary.mcap_paths) == 3
     assert all("/mcap/coco/" in p for p in summary.mcap_paths)
     assert read_episode(summary.mcap_paths[0]).source == "coco"
-    annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    annotate_files(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     frames = {(r["width"], r["height"]) for r in read_table(warehouse, "frames", attempt=ATTEMPT).to_pylist()}
     assert frames == {(640, 320), (640, 480), (64, 64)}
     ids = {e["seed"]: e["episode_id"] for e in read_table(warehouse, "episodes", attempt=ATTEMPT).to_pylist()}
@@ -200,7 +200,7 @@ def test_a_malformed_annotations_file_is_one_reject(tmp_path: Path, content: str
 def tables(coco: Path, tmp_path: Path) -> list:
     """The fixture's images, imported and annotated."""
     warehouse = tmp_path / "wh"
-    annotate_shard(import_coco(coco, tmp_path / "img", warehouse, "run").mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    annotate_files(import_coco(coco, tmp_path / "img", warehouse, "run").mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     return load_episodes(warehouse, "p0", ATTEMPT)
 
 

@@ -24,10 +24,10 @@ from llara_data.importers import (
     iter_vima_episodes,
 )
 from llara_data.record import read_episode
-from llara_data.stages.annotate import annotate_shard
 from llara_data.stages.generate import generate_unit
 from llara_data.text.coordinates import table_to_front_pixel
 from llara_data.warehouse.parquet import read_table
+from tests.conftest import annotate_files
 from tests.synthetic_episodes import vima_bench_stand_ins, write_synthetic_episode
 
 ATTEMPT = "t1"  # the annotate and generate stages write (and read back) files of one run attempt
@@ -262,7 +262,7 @@ def _moved_box(boxes: list[dict], episode: str, frame: str, object_id: int, view
 def test_imported_episodes_annotate_and_generate_with_picks_in_the_moved_box(dataset: Path, tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
     summary = import_vima([_zip(dataset, tmp_path / "vima.zip")], warehouse, "run")
-    counts = annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    counts = annotate_files(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     assert counts["episodes"] == 4 and counts["rejects"] == 0 and counts["actions"] == 2 * sum(STEPS.values())
     actions, boxes = (
         read_table(warehouse, "actions", attempt=ATTEMPT).to_pylist(),
@@ -292,7 +292,7 @@ def test_vima_sample_imports_annotates_and_generates(tmp_path: Path, shared_data
     warehouse = tmp_path / "wh"
     summary = import_vima([shared_data("vima-sample")], warehouse, "run")
     assert summary.rejects == [] and len(summary.mcap_paths) == 13
-    counts = annotate_shard(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
+    counts = annotate_files(summary.mcap_paths, warehouse, "p0", "run", attempt=ATTEMPT)
     assert counts["rejects"] == 0 and counts["episodes"] == 13
     actions, boxes = (
         read_table(warehouse, "actions", attempt=ATTEMPT).to_pylist(),

@@ -119,9 +119,10 @@ def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path,
     assert all(p.startswith("mcap/") for p in episodes.column("mcap_path").to_pylist())  # relative to the root
     assert composition(url) == composition(config.warehouse)
     assert check_warehouse(url) == []
-    with storage.local_copy(summary.recording) as recording:
-        verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    recording = tmp_path / "remote-audit.rrd"
+    recording.write_bytes(storage.read_bytes(summary.recording))
+    verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
     exported = export_llava(url, "inbc", tmp_path / "remote")
     local = export_llava(config.warehouse, "inbc", tmp_path / "local")
     assert (exported.samples, exported.images) == (local.samples, local.images)

@@ -71,9 +71,6 @@ def test_files_at_a_url_are_written_whole_found_and_removed(url: str, tmp_path: 
     moved = storage.join(storage.location(url), "audit", "r.rrd")
     storage.put(local, moved)
     assert not local.exists() and storage.read_bytes(moved) == b"recording"
-    with storage.local_copy(moved) as copy:
-        assert copy.read_bytes() == b"recording"
-    assert not copy.exists()
     assert storage.find(storage.location(url)) == sorted([moved, target])
     storage.remove(target)
     assert storage.find(storage.join(storage.location(url), "mcap")) == []

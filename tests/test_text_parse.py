@@ -106,7 +106,6 @@ def test_the_default_describer_uses_words_only() -> None:
         "scene",
         [dict(b(0.8, 0.2, name="granite bowl"), object_id=2), dict(b(0.2, 0.8, name="red block"), object_id=1)],
         objects,
-        "e/front/scene.png",
     )
     text = BoxDescriber().describe(image)
     assert text == (

@@ -18,6 +18,7 @@ from llara_data.sim.prompt_assets import Studio
 from llara_data.sim.workspace import TABLE_CENTRE
 from llara_data.sim.world import World
 from llara_data.stages.collect import Attempt, Collection
+from tests.conftest import annotate_files
 
 
 def _reference(world: World, view: str) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +105,7 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     the rows the annotate stage gives over the same files (and no row of the discarded one)."""
     from llara_data.ids import episode_id
     from llara_data.stages import collect as collect_stage
-    from llara_data.stages.annotate import TABLES, annotate_shard
+    from llara_data.stages.annotate import TABLES
     from llara_data.warehouse.layout import mcap_path
     from llara_data.warehouse.parquet import read_table
     from llara_data_flows.pipeline import run_pipeline
@@ -128,7 +129,7 @@ def test_a_shard_that_grows_in_a_later_wave_is_annotated_again_from_its_files(ha
     ]
     for task in tasks:
         paths = sorted(str(p) for p in (warehouse / "mcap" / task).glob("*.mcap"))
-        annotate_shard(paths, again, f"{task}-L1-000000", summary.run_id)
+        annotate_files(paths, again, f"{task}-L1-000000", summary.run_id)
 
     def rows(root: Path, table: str) -> list[dict]:
         kept = [{k: v for k, v in r.items() if k != "mcap_path"} for r in read_table(root, table).to_pylist()]

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator
 
-from llara_data.annotate.rows import frame_ref
 from llara_data.datasets.bc import PolicyState, action_text, build_query, check_plan, generate_bc, option_variant, state_at
 from llara_data.datasets.inbc import INSTRUCTION_POOL
 from llara_data.datasets.inputs import EpisodeTables, Row
@@ -33,7 +32,6 @@ def reference_image(state: PolicyState, placeholder: str, asset: Row) -> Referen
         kind=asset["kind"],
         boxes=state.reference_boxes.get(placeholder, ()),
         objects=state.objects,
-        image_ref=frame_ref(state.episode_id, "front", placeholder),
     )
 
 

@@ -57,7 +57,6 @@ def sample(
         prompt_assets={p: {"name": p, "kind": "object", "object_ids": [b["object_id"]]} for p, b in named.items()},
         reference_boxes={p: [b] for p, b in named.items()},
         history=[],
-        episode_id=ep.episode["episode_id"],
     )
     _, instruction = ctx.template(INSTRUCTION_POOL, draw)
     return conversation(ctx, dataset, ep, FRAME, sid, dinbc.query(state, instruction), answer, "", template_id)

@@ -178,7 +178,7 @@ def run_episode(
 
         def act(k: int) -> Turn:
             history = [action_row(a) for a in run.actions]
-            policy_state = PolicyState(run.prompt, objects, asset_rows, references, history, eid)
+            policy_state = PolicyState(run.prompt, objects, asset_rows, references, history)
             prompt_id, prompt_text = _action_prompt(options.action_prompt, pool, task, partition, seed, k)
             text = dialect.query(policy_state, prompt_text)
             image = run.observations[-1].views["front"].rgb

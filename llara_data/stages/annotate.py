@@ -61,14 +61,6 @@ class PartRows:
         return {table: len(r) for table, r in self.rows.items()}
 
 
-def annotate_shard(
-    mcap_paths: list[str], warehouse: str | Path, part: str, run_id: str, convention: str = "llara", attempt: str | None = None
-) -> dict[str, int]:
-    """Rows per table written for the shard (as files of `attempt`, for its commit);
-    unreadable files become `rejects` rows."""
-    return _from_files(mcap_paths, warehouse, run_id, convention).write(part, attempt)
-
-
 def _from_files(mcap_paths: list[str], warehouse: str | Path, run_id: str, convention: str) -> PartRows:
     rows = PartRows(warehouse, run_id, convention)
     for path in mcap_paths:
@@ -112,8 +104,10 @@ def _stored_path(path: str, root: str) -> str:
 def annotate_unit(
     mcap_paths: list[str], warehouse: str | Path, part: str, run_id: str, convention: str, attempt: str
 ) -> tuple[dict[str, int], Work]:
-    """`annotate_shard`, skipped when the shard's MCAP files and the annotation code are
-    unchanged since the last commit; returns the row counts and the unit's key for the next run."""
+    """Write the shard's rows from its MCAP files (unreadable ones become `rejects` rows), as
+    files of `attempt` for its commit; skipped when the shard's MCAP files and the annotation
+    code are unchanged since the last commit. Returns the row counts and the unit's key for
+    the next run."""
     name = f"annotate/{part}"
     code = annotate_code()
     key = annotate_key(mcap_paths, convention, code)

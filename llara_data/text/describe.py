@@ -3,9 +3,8 @@
 A `Describer` turns one reference image into text. The default, `BoxDescriber`, is
 deterministic: it reads only the image's boxes and the objects' shape and texture, and
 says what each object looks like (colour, pattern or material, shape), where it lies in
-the image and where it lies relative to its neighbour. A VLM-backed describer plugs in by
-implementing the same protocol; it finds the pixels through `ReferenceImage.image_ref`
-(the `frames.image.path` of the reference image, front view).
+the image and where it lies relative to its neighbour. Another describer plugs in by
+implementing the same protocol.
 """
 
 from __future__ import annotations
@@ -31,7 +30,6 @@ class ReferenceImage:
     kind: str  # "object" or "scene"
     boxes: Sequence[Row]  # its front-view boxes, object-id order
     objects: Mapping[int, Row]  # object_id -> objects row (name, shape, texture)
-    image_ref: str  # frames.image.path of the image
 
 
 class Describer(Protocol):
