@@ -20,6 +20,7 @@ IMAGE_WIDTH = 256
 # Segmentation ids, as in VIMA-Bench: 0 ground, 1 workspace, 2-4 robot, 5 and up objects.
 SEG_GROUND = 0
 SEG_TABLE = 1
+SEG_ROBOT = (2, 3, 4)  # the robot's parts, hidden in VIMA's views
 FIRST_OBJECT_ID = 5
 
 

@@ -46,4 +46,5 @@ def test_mixtures_come_one_config_per_arrow_table_and_write_as_their_rows(tmp_pa
 def test_the_paper_configurations_come_from_the_auxiliary_datasets_specs() -> None:
     a, b, c = ("loc", "det"), ("loc", "det", "act", "fut"), ("loc", "det", "act", "fut", "spa")
     d = (*c, "temp")
-    assert configurations() == {"A": (a, False), "B": (b, False), "C": (c, False), "D": (d, False), "A*": (a, True), "D*": (d, True)}
+    paper = {"A": (a, False), "B": (b, False), "C": (c, False), "D": (d, False), "A*": (a, True), "D*": (d, True)}
+    assert configurations() == paper

@@ -23,6 +23,7 @@ from llara_data.sim.primitives import execute
 from llara_data.sim.shapes import BASE, SHAPES
 from llara_data.sim.world import World
 from llara_data.tasks import TASKS, Task, TaskState, make_task
+from llara_data.tasks.base import VIMA_TOLERANCE
 from llara_data.tasks.episode_loop import episode_rng, simulate_episode
 
 SCENE_TASKS = ("scene_understanding", "rotate", "rearrange", "rearrange_then_restore", "follow_order", "follow_motion")
@@ -137,7 +138,7 @@ def test_rearrange_scene_is_the_goal_and_success_needs_every_object_there() -> N
         assert state.scenes == {"scene": state.goals} and set(state.goals) == set(state.dragged)
         assert not task.success(world, state)
         for oid, goal in state.goals.items():
-            assert np.hypot(*np.subtract(world.pose(oid)[0][:2], goal[0][:2])) > task.tolerance
+            assert np.hypot(*np.subtract(world.pose(oid)[0][:2], goal[0][:2])) > VIMA_TOLERANCE
             move(world, oid, goal[0][0] + 0.15, goal[0][1])
         assert not task.success(world, state)
         for oid, goal in state.goals.items():

@@ -54,7 +54,7 @@ from llara_data import storage
 from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint, opening_blueprint
 from llara_data.audit.markdown import conversation_markdown, object_name, prompt_markdown
 from llara_data.datasets import registry
-from llara_data.episode import SEG_GROUND, SEG_TABLE, VIEWS, Episode, PromptAsset
+from llara_data.episode import SEG_GROUND, SEG_ROBOT, SEG_TABLE, VIEWS, Episode, PromptAsset
 
 Row = Mapping[str, Any]
 
@@ -62,9 +62,7 @@ Row = Mapping[str, Any]
 _BACKGROUND_CLASSES: tuple[tuple[int, str, tuple[int, int, int, int]], ...] = (
     (SEG_GROUND, "ground", (128, 128, 128, 40)),
     (SEG_TABLE, "table", (70, 90, 160, 40)),
-    (2, "robot", (200, 200, 200, 120)),
-    (3, "robot", (200, 200, 200, 120)),
-    (4, "robot", (200, 200, 200, 120)),
+    *((robot, "robot", (200, 200, 200, 120)) for robot in SEG_ROBOT),
 )
 _PICK_COLOR = (40, 220, 80)
 _PLACE_COLOR = (240, 60, 60)

@@ -46,8 +46,8 @@ ORACLE_BOXES = "oracle-boxes"
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Declare the eval flags on `parser` (the `eval` subparser) and return it."""
-    from llara_data.policy.openai_client import DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
     from llara_data.datasets.registry import eval_datasets
+    from llara_data.policy.openai_client import DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
 
     parser.description = (
         "Evaluate a policy in closed loop: each step it gets the training query of the live state and the "

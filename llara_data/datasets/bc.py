@@ -17,10 +17,10 @@ from dataclasses import dataclass
 from llara_data.datasets.answers import same
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context, conversation, sid_of
-from llara_data.text.describe import Describer
-from llara_data.text.formats import action, num, obj, step
 from llara_data.datasets.spec import Move
 from llara_data.text.coordinates import front_norm_to_table
+from llara_data.text.describe import Describer
+from llara_data.text.formats import action, num, obj, step
 from llara_data.text.parse import ParsedAction, parse_action, parse_steps
 
 PLACEHOLDER = re.compile(r"\{(\w+)\}")

@@ -101,7 +101,8 @@ def audit_order() -> tuple[str, ...]:
 # joins the defaults later is a change of code, which the units' keys follow, so the ids of
 # configurations that did not ask for it, and the `run_id` their rows carry, stay as they were.
 FIRST_DATASETS = frozenset(
-    ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image", "coco_rotation", "coco_put_on_top")
+    ("inbc", "dinbc", "dinbc_l", "loc", "det", "act", "fut", "spa", "temp", "rt2", "rt2_image")
+    + ("coco_rotation", "coco_put_on_top")
 )
 
 

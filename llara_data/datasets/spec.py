@@ -41,7 +41,7 @@ class Evaluation:
     """How a policy trained on a dataset is asked at each step and how its answer is read
     back: what `policy.prompting` needs to score a policy through this dataset's format."""
 
-    query: Callable[["PolicyState", str, str | None], str]  # (state, description, instruction) -> the query text
+    query: Callable[[PolicyState, str, str | None], str]  # (state, description, instruction) -> query text
     read: Callable[[str], Move]  # an answer -> its first action; raises text.parse.ParseError
     write: Callable[[Row, str | None], str]  # (actions row, moved object's name) -> one step as the answers write it
     describe: str | None = None  # the description its queries use (DESCRIPTIONS); None: either, "names" unless asked

@@ -66,7 +66,8 @@ def dialect(dataset: str, describe: str | None = None, templates: Templates | No
         raise ValueError(f"unknown description {describe!r}; known: {', '.join(DESCRIPTIONS)}")
     if spec.describe is not None and describe != spec.describe:
         others = [name for name in registry.eval_datasets() if evaluation(name).describe == describe]
-        raise ValueError(f"{dataset} describes reference images by {spec.describe}; use --dataset {' or '.join(others)} for {describe}")
+        use = " or ".join(others)
+        raise ValueError(f"{dataset} describes reference images by {spec.describe}; use --dataset {use} for {describe}")
     templates = templates or Templates()
     instruction = templates.pool(spec.instruction_pool).templates[0] if spec.instruction_pool else None
 

@@ -31,6 +31,9 @@ from llara_data.sim.textures import BASE_TRAIN, DRAGGED_TRAIN, UNSEEN
 from llara_data.sim.workspace import TABLE_CENTRE, TABLE_X, TABLE_Y
 from llara_data.sim.world import World
 
+# VIMA-Bench's success tolerance: how near its target (in x and y, metres) an object must end.
+VIMA_TOLERANCE = 0.1
+
 __all__ = [
     "IDENTITY",
     "KIT_SHAPES",

@@ -23,6 +23,7 @@ from llara_data.sim.shapes import DRAGGED, get_shape
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -36,7 +37,6 @@ from llara_data.tasks.base import (
 ROW = ((0.5, -0.25), (0.5, 0.0), (0.5, 0.25))  # VIMA's places: the table split evenly along y
 GAP = 0.01  # metres between footprint circles
 MOVED = 0.02  # metres an object must shift for a check to count it as moved
-TOLERANCE = 0.1
 
 
 @dataclass
@@ -66,7 +66,7 @@ def advance(world: World, state: SequenceState) -> None:
     now = _positions(world)
     if state.reached < len(state.sequence) and not state.broken:
         oid, x, y = state.sequence[state.reached]
-        if np.hypot(now[oid][0] - x, now[oid][1] - y) <= TOLERANCE:
+        if np.hypot(now[oid][0] - x, now[oid][1] - y) <= VIMA_TOLERANCE:
             state.reached += 1
         elif any(np.hypot(now[o][0] - p[0], now[o][1] - p[1]) > MOVED for o, p in state.seen.items()):
             state.broken = True

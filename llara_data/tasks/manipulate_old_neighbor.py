@@ -25,6 +25,7 @@ from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -60,7 +61,6 @@ class ManipulateOldNeighbor(Task):
     max_steps: ClassVar[int] = 4
     base_shapes: ClassVar[tuple[str, ...]] = ("pan", "bowl", "frame", "square", "container", "pallet")
     dragged_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
-    success_radius: ClassVar[float] = 0.1
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> NeighborState:
         dragged_textures, base_textures = partition_textures(partition)
@@ -119,7 +119,7 @@ class ManipulateOldNeighbor(Task):
     def _in_base(self, world: World, state: NeighborState, oid: int) -> bool:
         x, y, _ = world.pose(oid)[0]
         bx, by, _ = world.pose(state.placeholders["base_obj"])[0]
-        return bool(np.hypot(x - bx, y - by) <= self.success_radius)
+        return bool(np.hypot(x - bx, y - by) <= VIMA_TOLERANCE)
 
 
 TASK = ManipulateOldNeighbor

@@ -21,6 +21,7 @@ from llara_data.episode import Action
 from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -70,10 +71,9 @@ class PutInto(Task):
     "distractor" objects kept out of it; the prompt says which objects those are."""
 
     max_steps: ClassVar[int] = 3
-    success_radius: ClassVar[float] = 0.1  # metres, object centre to base centre in x, y
 
     def _inside(self, world: World, state: TaskState, oid: int) -> bool:
-        return centre_distance(world, oid, ids_of(state, BASE)[0]) <= self.success_radius
+        return centre_distance(world, oid, ids_of(state, BASE)[0]) <= VIMA_TOLERANCE
 
     def oracle(self, world: World, state: TaskState) -> Action | None:
         """Put the first dragged object that is not in the base yet onto the base's centre

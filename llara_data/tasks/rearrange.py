@@ -22,6 +22,7 @@ from llara_data.sim.shapes import DRAGGED, get_shape
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -71,7 +72,6 @@ class Rearrange(Task):
     max_steps: ClassVar[int] = 5  # at most three objects, or one object and a distractor to clear
     dragged_counts: ClassVar[tuple[tuple[int, float], ...]] = ((1, 0.4), (2, 0.4), (3, 0.2))
     conflict_rate: ClassVar[float] = 0.5
-    tolerance: ClassVar[float] = 0.1
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> RearrangeState:
         textures, _ = partition_textures(partition)
@@ -95,14 +95,14 @@ class Rearrange(Task):
         for i, r in enumerate(radii):
             # apart from every goal, and from its own by more than the tolerance (not solved already)
             taken = [(x, y, r + q + GAP) for x, y, q in goals + starts]
-            taken[i] = (*taken[i][:2], max(taken[i][2], self.tolerance + CLEAR))
+            taken[i] = (*taken[i][:2], max(taken[i][2], VIMA_TOLERANCE + CLEAR))
             starts.append((*free_spot(rng, r, taken), r))
         for shape, _ in others:
             r = get_shape(shape).footprint_radius
             if conflict:
                 starts.append(goals[0])
             else:
-                taken = [(x, y, max(r + q + GAP, self.tolerance + CLEAR)) for x, y, q in goals]
+                taken = [(x, y, max(r + q + GAP, VIMA_TOLERANCE + CLEAR)) for x, y, q in goals]
                 starts.append((*free_spot(rng, r, taken + [(x, y, r + q + GAP) for x, y, q in starts]), r))
 
         state = self.new_state(rng)
@@ -124,8 +124,8 @@ class Rearrange(Task):
 
     def arranged(self, world: World, state: RearrangeState) -> bool:
         """Every dragged object at its goal and no distractor on any goal."""
-        return all(at_pose(world, oid, state.goals[oid], self.tolerance) for oid in state.dragged) and not any(
-            at_pose(world, d, goal, self.tolerance) for d in state.distractors for goal in state.goals.values()
+        return all(at_pose(world, oid, state.goals[oid], VIMA_TOLERANCE) for oid in state.dragged) and not any(
+            at_pose(world, d, goal, VIMA_TOLERANCE) for d in state.distractors for goal in state.goals.values()
         )
 
     def oracle(self, world: World, state: RearrangeState) -> Action | None:
@@ -134,11 +134,11 @@ class Rearrange(Task):
     def arrange_step(self, world: World, state: RearrangeState) -> Action | None:
         """Clear a distractor off a goal, else bring the first misplaced object to its goal."""
         for d in state.distractors:
-            if any(at_pose(world, d, goal, self.tolerance) for goal in state.goals.values()):
+            if any(at_pose(world, d, goal, VIMA_TOLERANCE) for goal in state.goals.values()):
                 return move_to(world, d, self.clear_spot(world, state, d), state.rng)
         for oid in state.dragged:
             goal = state.goals[oid]
-            if not at_pose(world, oid, goal, self.tolerance):
+            if not at_pose(world, oid, goal, VIMA_TOLERANCE):
                 return move_to(world, oid, goal[0][:2], state.rng, yaw_change=turn_to(world, oid, goal))
         return None
 
@@ -147,7 +147,7 @@ class Rearrange(Task):
         r = world.objects[oid].shape.footprint_radius
         radius = {o: placed.shape.footprint_radius for o, placed in world.objects.items()}
         taken = [(*world.pose(o)[0][:2], r + radius[o] + GAP) for o in world.objects if o != oid]
-        taken += [(*_xy(g), max(r + radius[o] + GAP, self.tolerance + CLEAR)) for o, g in state.goals.items()]
+        taken += [(*_xy(g), max(r + radius[o] + GAP, VIMA_TOLERANCE + CLEAR)) for o, g in state.goals.items()]
         return free_spot(state.rng, r, taken)
 
     def success(self, world: World, state: RearrangeState) -> bool:
@@ -158,8 +158,8 @@ class Rearrange(Task):
             return "a dragged object left the workspace"
         for d in state.distractors:
             for goal in state.goals.values():
-                started_there = np.linalg.norm(_xy(state.starts[d]) - _xy(goal)) <= self.tolerance
-                if at_pose(world, d, goal, self.tolerance) and not started_there:
+                started_there = np.linalg.norm(_xy(state.starts[d]) - _xy(goal)) <= VIMA_TOLERANCE
+                if at_pose(world, d, goal, VIMA_TOLERANCE) and not started_there:
                     return "a distractor was moved onto a goal"
         return None
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from llara_data.episode import Action
 from llara_data.sim.world import World
-from llara_data.tasks.base import in_workspace, move_to
+from llara_data.tasks.base import VIMA_TOLERANCE, in_workspace, move_to
 from llara_data.tasks.rearrange import Rearrange, RearrangeState, at_pose, turn_to
 
 
@@ -53,7 +53,7 @@ class RearrangeThenRestore(Rearrange):
 
     def restored(self, world: World, state: RestoreState) -> bool:
         """Every object back at its start."""
-        return all(at_pose(world, oid, state.starts[oid], self.tolerance) for oid in state.restore_order)
+        return all(at_pose(world, oid, state.starts[oid], VIMA_TOLERANCE) for oid in state.restore_order)
 
     def oracle(self, world: World, state: RestoreState) -> Action | None:
         self._note_arranged(world, state)
@@ -61,7 +61,7 @@ class RearrangeThenRestore(Rearrange):
             return self.arrange_step(world, state)
         for oid in state.restore_order:
             start = state.starts[oid]
-            if not at_pose(world, oid, start, self.tolerance):
+            if not at_pose(world, oid, start, VIMA_TOLERANCE):
                 return move_to(world, oid, start[0][:2], state.rng, yaw_change=turn_to(world, oid, start))
         return None
 

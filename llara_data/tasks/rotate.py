@@ -23,6 +23,7 @@ from llara_data.sim.shapes import DRAGGED, SHAPES
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -60,7 +61,6 @@ class Rotate(Task):
     max_steps: ClassVar[int] = 3
     dragged_shapes: ClassVar[tuple[str, ...]] = tuple(s for s in KIT_SHAPES if _visible_under_every_angle(s))
     distractor_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
-    position_tolerance: ClassVar[float] = 0.1
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> RotateState:
         textures, _ = partition_textures(partition)
@@ -92,7 +92,7 @@ class Rotate(Task):
         oid = state.placeholders["dragged_obj"]
         (x, y, _), orientation = world.pose(oid)
         period = world.objects[oid].shape.symmetry
-        placed = np.hypot(x - state.start[0], y - state.start[1]) <= self.position_tolerance
+        placed = np.hypot(x - state.start[0], y - state.start[1]) <= VIMA_TOLERANCE
         return bool(placed and yaw_error(quaternion_yaw(orientation), state.target_yaw, period) <= ROTATION_TOLERANCE)
 
     def failure(self, world: World, state: RotateState) -> str | None:
@@ -101,7 +101,7 @@ class Rotate(Task):
             return "the dragged object left the workspace"
         for other in world.objects:
             x, y, _ = world.pose(other)[0]
-            if other != oid and np.hypot(x - state.start[0], y - state.start[1]) <= self.position_tolerance:
+            if other != oid and np.hypot(x - state.start[0], y - state.start[1]) <= VIMA_TOLERANCE:
                 return "a distractor was moved onto the target"
         return None
 

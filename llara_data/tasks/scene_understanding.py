@@ -24,6 +24,7 @@ from llara_data.sim.shapes import BASE, DRAGGED, get_shape, shapes_of_kind
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -73,7 +74,6 @@ class SceneUnderstanding(Task):
     max_steps: ClassVar[int] = 3
     base_shapes: ClassVar[tuple[str, ...]] = shapes_of_kind(BASE)
     dragged_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
-    success_radius: ClassVar[float] = 0.1
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> SceneState:
         dragged_textures, base_textures = partition_textures(partition)
@@ -104,15 +104,15 @@ class SceneUnderstanding(Task):
         return move_to(world, state.dragged, world.pose(state.base)[0][:2], state.rng)
 
     def success(self, world: World, state: SceneState) -> bool:
-        return _centre_distance(world, state.dragged, state.base) <= self.success_radius
+        return _centre_distance(world, state.dragged, state.base) <= VIMA_TOLERANCE
 
     def failure(self, world: World, state: SceneState) -> str | None:
         if not in_workspace(world.pose(state.dragged)[0]):
             return "the dragged object left the workspace"
         if world.objects[state.distractor].shape.kind == BASE:
-            if _centre_distance(world, state.dragged, state.distractor) <= self.success_radius:
+            if _centre_distance(world, state.dragged, state.distractor) <= VIMA_TOLERANCE:
                 return "the dragged object went into the distractor base"
-        elif _centre_distance(world, state.distractor, state.base) <= self.success_radius:
+        elif _centre_distance(world, state.distractor, state.base) <= VIMA_TOLERANCE:
             return "a distractor was moved onto the base"
         return None
 

@@ -17,6 +17,7 @@ from llara_data.sim.shapes import BASE, DRAGGED
 from llara_data.sim.world import World
 from llara_data.tasks.base import (
     KIT_SHAPES,
+    VIMA_TOLERANCE,
     Task,
     TaskState,
     choose,
@@ -35,7 +36,6 @@ class VisualManipulation(Task):
     max_steps: ClassVar[int] = 3
     base_shapes: ClassVar[tuple[str, ...]] = ("pan", "bowl", "frame", "square", "container", "pallet")
     dragged_shapes: ClassVar[tuple[str, ...]] = KIT_SHAPES
-    success_radius: ClassVar[float] = 0.1  # metres, dragged centre to base centre in x, y
 
     def reset(self, world: World, rng: np.random.Generator, partition: str) -> TaskState:
         dragged_textures, base_textures = partition_textures(partition)
@@ -61,7 +61,7 @@ class VisualManipulation(Task):
     def success(self, world: World, state: TaskState) -> bool:
         dragged = world.pose(state.placeholders["dragged_obj"])[0]
         base = world.pose(state.placeholders["base_obj"])[0]
-        return bool(np.hypot(dragged[0] - base[0], dragged[1] - base[1]) <= self.success_radius)
+        return bool(np.hypot(dragged[0] - base[0], dragged[1] - base[1]) <= VIMA_TOLERANCE)
 
 
 TASK = VisualManipulation

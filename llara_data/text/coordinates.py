@@ -12,11 +12,17 @@ from llara_data.episode import IMAGE_HEIGHT, IMAGE_WIDTH
 
 TABLE_X = (0.25, 0.75)
 TABLE_Y = (-0.5, 0.5)
+# VIMA's front-image mapping (DESIGN.md): column = int((y + 0.5) * 251 + 3), row = int((x - 0.25) * 178 + 34)
+FRONT_COLUMNS_PER_METRE = 251  # along the table's y
+FRONT_FIRST_COLUMN = 3  # the column of y = TABLE_Y[0]
+FRONT_ROWS_PER_METRE = 178  # along the table's x
+FRONT_FIRST_ROW = 34  # the row of x = TABLE_X[0]
 
 
 def table_to_front_pixel(x: float, y: float) -> tuple[int, int]:
     """Front-image pixel (column, row) of a table point, as VIMA maps it."""
-    return int((y + 0.5) * 251 + 3), int((x - 0.25) * 178 + 34)
+    column = (y - TABLE_Y[0]) * FRONT_COLUMNS_PER_METRE + FRONT_FIRST_COLUMN
+    return int(column), int((x - TABLE_X[0]) * FRONT_ROWS_PER_METRE + FRONT_FIRST_ROW)
 
 
 def table_to_front_norm(x: float, y: float) -> tuple[float, float]:
@@ -27,8 +33,9 @@ def table_to_front_norm(x: float, y: float) -> tuple[float, float]:
 
 def front_norm_to_table(u: float, v: float) -> tuple[float, float]:
     """Inverse of `table_to_front_norm`, to the centre of the pixel, for acting on parsed text."""
-    px, py = u * IMAGE_WIDTH, v * IMAGE_HEIGHT
-    return (py + 0.5 - 34) / 178 + 0.25, (px + 0.5 - 3) / 251 - 0.5
+    px, py = u * IMAGE_WIDTH, v * IMAGE_HEIGHT  # + 0.5: the pixel's centre
+    x = (py + 0.5 - FRONT_FIRST_ROW) / FRONT_ROWS_PER_METRE + TABLE_X[0]
+    return x, (px + 0.5 - FRONT_FIRST_COLUMN) / FRONT_COLUMNS_PER_METRE + TABLE_Y[0]
 
 
 def yaw_of(quaternion_xyzw: tuple[float, float, float, float]) -> float:
