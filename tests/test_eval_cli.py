@@ -13,6 +13,8 @@ from llara_data.cli.common import Parser
 from llara_data.cli.evaluate import add_eval_arguments, cmd_eval
 from llara_data.warehouse.sql import query
 
+pytestmark = pytest.mark.usefixtures("harness")  # the eval flow runs in this process
+
 
 def parser() -> argparse.ArgumentParser:
     """`llara-data` with the eval subcommand, as the main parser wires it."""

@@ -12,6 +12,7 @@ if TYPE_CHECKING:
     from llara_data.audit.recording import AuditEpisode, episode_root, write_audit
 
 __all__ = ["AuditEpisode", "episode_root", "write_audit"]
+DEFAULT_EPISODES = 3  # an audit's sample size when neither a count nor an episode id is asked for
 
 
 def __getattr__(name: str) -> Any:

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from llara_data import storage
+from llara_data.audit import DEFAULT_EPISODES
 from llara_data.audit.viewer import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_WEB_PORT
 from llara_data.cli.common import Command, fail, split_csv
 from llara_data.config import DEFAULT_WAREHOUSE
@@ -34,13 +35,13 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     )
     parser.add_argument(
         "--episodes", type=int, metavar="N",
-        help="sample N episodes, seeded and spread over tasks and partitions (default 3, or 0 with --episode)",
+        help=f"sample N episodes, seeded and spread over tasks and partitions (default {DEFAULT_EPISODES}, 0 with --episode)",
     )  # fmt: skip
     parser.add_argument(
         "--episode", dest="episode_ids", action="extend", type=split_csv, default=[], metavar="ID",
         help="audit this episode (its id, or a unique prefix of 4+ characters); repeatable or comma-separated",
     )  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="the sampling seed (default 0)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="the sampling seed (default %(default)s)")
     parser.add_argument(
         "--dataset", dest="datasets", action="extend", type=split_csv, metavar="NAME",
         help="only this dataset's conversations (default all); repeatable or comma-separated",

@@ -42,12 +42,13 @@ if TYPE_CHECKING:  # imported when run, not when the parser is built: `llara-dat
     from llara_data.policy.evaluation import EvalConfig
 
 ORACLE_BOXES = "oracle-boxes"
+EVAL_PARTITIONS = ("L1", "L2", "L3")  # the partitions an evaluation covers unless told
 
 
 def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Declare the eval flags on `parser` (the `eval` subparser) and return it."""
     from llara_data.datasets.registry import eval_datasets
-    from llara_data.policy.openai_client import DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
+    from llara_data.policy.openai_client import DEFAULT_BASE_URL, DEFAULT_MAX_TOKENS, DEFAULT_RETRIES, DEFAULT_TIMEOUT
 
     parser.description = (
         "Evaluate a policy in closed loop: each step it gets the training query of the live state and the "
@@ -58,20 +59,21 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add("--policy", default="oracle-text", metavar="NAME",
         help="oracle-text (default; the oracle's action through text), openai, or module:attr of your own")  # fmt: skip
     add("--tasks", type=split_csv, default=("all",), metavar="A,B", help="comma-separated tasks, or all (default)")
-    add("--partition", dest="partitions", type=split_csv, default=("L1", "L2", "L3"), metavar="L1,L2",
-        help="comma-separated partitions L1..L4, or all (default L1,L2,L3)")  # fmt: skip
+    add("--partition", dest="partitions", type=split_csv, default=EVAL_PARTITIONS, metavar="L1,L2",
+        help=f"comma-separated partitions L1..L4, or all (default {','.join(EVAL_PARTITIONS)})")  # fmt: skip
     add("--episodes-per-task", "--episodes", dest="episodes", type=int, default=20, metavar="N",
-        help="episodes per task and partition (default 20; --episodes is the same flag)")  # fmt: skip
-    add("--seed", type=int, default=0, metavar="S", help="first evaluation seed, offset by 1e9 from training seeds (default 0)")
-    add("--dataset", default="inbc", choices=eval_datasets(), help="query format (default inbc)")
+        help="episodes per task and partition (default %(default)s; --episodes is the same flag)")  # fmt: skip
+    add("--seed", type=int, default=0, metavar="S",
+        help="first evaluation seed, offset by 1e9 from training seeds (default %(default)s)")  # fmt: skip
+    add("--dataset", default="inbc", choices=eval_datasets(), help="query format (default %(default)s)")
     add("--describe", metavar="HOW",
         help="reference images by names (inbc, rt2), oracle-boxes (dinbc's default), or a detector module:attr")  # fmt: skip
-    add("--drop-prob", type=float, default=0.0, metavar="P", help="ignore each action with probability P (default 0)")
+    add("--drop-prob", type=float, default=0.0, metavar="P", help="ignore each action with probability P (default %(default)s)")
     add("--random-on-parse-failure", action="store_true", help="execute a random action when an answer does not parse")
     add("--action-prompt", nargs="?", const="random", metavar="random|INDEX",
         help="add an action prompt from the action_prompt pool: seeded random (no value) or fixed")  # fmt: skip
     add("--templates", dest="templates_dir", metavar="DIR", help="template pools the training data was made with")
-    add("--base-url", metavar="URL", help="openai: endpoint base (default $OPENAI_BASE_URL or http://127.0.0.1:8000/v1)")
+    add("--base-url", metavar="URL", help=f"openai: endpoint base (default $OPENAI_BASE_URL or {DEFAULT_BASE_URL})")
     add("--model", metavar="NAME", help="openai: model name (default $LLARA_EVAL_MODEL)")
     add("--api-key", metavar="KEY", help="openai: bearer key (default $OPENAI_API_KEY)")
     add("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="S",
@@ -83,7 +85,8 @@ def add_eval_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     add("--warehouse", type=str, default=DEFAULT_WAREHOUSE, metavar="DIR",
         help=f"warehouse directory (default {DEFAULT_WAREHOUSE})")  # fmt: skip
     add("--out", type=Path, metavar="FILE.rrd", help="the recording (default <warehouse>/audit/eval-<run_id>.rrd)")
-    add("--record", type=int, default=3, metavar="N", help="episodes per task and partition in the recording (default 3; 0 none)")
+    add("--record", type=int, default=3, metavar="N",
+        help="episodes per task and partition in the recording (default %(default)s; 0 none)")  # fmt: skip
     add("--workers", type=int, default=CORES, metavar="N", help=f"worker processes, one unit each (default {CORES}: the cores)")
     return parser
 

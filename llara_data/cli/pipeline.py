@@ -28,6 +28,7 @@ from llara_data.config import (
     CORES,
     DEFAULT_DATASETS,
     DEFAULT_WAREHOUSE,
+    RUNNERS,
     ConfigError,
     RunConfig,
     load_file,
@@ -35,20 +36,25 @@ from llara_data.config import (
     workers_notice,
 )
 from llara_data.datasets import registry
+from llara_data.episode import PARTITIONS
 from llara_data.warehouse.manifest import WarehouseBusy, WarehouseFormatError
 
 REJECTS_HINT = 'llara-data sql "SELECT * FROM rejects"'
 WAREHOUSE_HELP = f"warehouse directory or fsspec URL (default {DEFAULT_WAREHOUSE})"
 WORKERS_HELP = f"worker processes (default: the {CORES} cores)"
+DEFAULTS = RunConfig()  # what a flag left out takes, as its help says
+GENERATE_AUDIT = 0  # `generate` records no audit unless asked
+AUDIT_HELP = f"episodes in the Rerun audit (default {DEFAULTS.audit_episodes}; 0 for none)"
 
 
 def add_run_flags(run: argparse.ArgumentParser) -> None:
     """The settings of a simulated run (`run`, `collect`, `serve`, `deploy`)."""
     run.add_argument("--config", type=Path, help="TOML or JSON file of settings (flags override it)")
-    run.add_argument("--tasks", type=split_csv, help="comma-separated task names, or all (default visual_manipulation)")
-    run.add_argument("--episodes-per-task", type=int, help="episodes to simulate per task (default 4)")
-    run.add_argument("--seed", type=int, help="first episode seed and template seed (default 0)")
-    run.add_argument("--partition", help="L1 (default), L2, L3 or L4")
+    run.add_argument("--tasks", type=split_csv, help=f"comma-separated task names, or all (default {','.join(DEFAULTS.tasks)})")
+    episodes = f"episodes to simulate per task (default {DEFAULTS.episodes_per_task})"
+    run.add_argument("--episodes-per-task", type=int, help=episodes)
+    run.add_argument("--seed", type=int, help=f"first episode seed and template seed (default {DEFAULTS.seed})")
+    run.add_argument("--partition", help=f"{', '.join(PARTITIONS)} (default {DEFAULTS.partition})")
     run.add_argument(
         "--datasets",
         type=split_csv,
@@ -56,9 +62,10 @@ def add_run_flags(run: argparse.ArgumentParser) -> None:
     )
     run.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
     run.add_argument("--workers", type=int, help=WORKERS_HELP)
-    run.add_argument("--runner", choices=("local", "dask"), help="local (default) or dask, through prefect-dask")
+    runner = f"{' or '.join(RUNNERS)} (default {DEFAULTS.runner}); dask through prefect-dask"
+    run.add_argument("--runner", choices=RUNNERS, help=runner)
     run.add_argument("--address", dest="dask_address", help="Dask scheduler address for --runner dask, e.g. tcp://host:8786")
-    run.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
+    run.add_argument("--audit", type=int, dest="audit_episodes", help=AUDIT_HELP)
     run.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
 
 
@@ -95,9 +102,9 @@ def _add_pipeline_flags(run: argparse.ArgumentParser) -> None:
 def _add_import_flags(imp: argparse.ArgumentParser) -> None:
     imp.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
     imp.add_argument("--datasets", type=split_csv, help="comma-separated datasets (default: all that apply)")
-    imp.add_argument("--seed", type=int, help="template seed (default 0)")
+    imp.add_argument("--seed", type=int, help=f"template seed (default {DEFAULTS.seed})")
     imp.add_argument("--workers", type=int, help=WORKERS_HELP)
-    imp.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 3; 0 for none)")
+    imp.add_argument("--audit", type=int, dest="audit_episodes", help=AUDIT_HELP)
     imp.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
     _add_writer_flags(imp)
 
@@ -129,10 +136,11 @@ def _add_generate_flags(generate: argparse.ArgumentParser) -> None:
         help=f"comma-separated datasets (default: every dataset the warehouse holds, else all {len(DEFAULT_DATASETS)})",
     )
     generate.add_argument("--templates", dest="templates_dir", help="directory of template pool files")
-    generate.add_argument("--seed", type=int, help="template seed (default 0)")
+    generate.add_argument("--seed", type=int, help=f"template seed (default {DEFAULTS.seed})")
     generate.add_argument("--warehouse", type=str, help=WAREHOUSE_HELP)
     generate.add_argument("--workers", type=int, help=WORKERS_HELP)
-    generate.add_argument("--audit", type=int, dest="audit_episodes", help="episodes in the Rerun audit (default 0)")
+    audit = f"episodes in the Rerun audit (default {GENERATE_AUDIT})"
+    generate.add_argument("--audit", type=int, dest="audit_episodes", help=audit)
     _add_subset_flag(generate)
     _add_writer_flags(generate)
 
@@ -268,7 +276,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if args.datasets is None:
         args.datasets = tuple(datasets_by_part(warehouse)) or DEFAULT_DATASETS
     if args.audit_episodes is None:
-        args.audit_episodes = 0
+        args.audit_episodes = GENERATE_AUDIT
     return cmd_run(args)
 
 

@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from llara_data import storage
+from llara_data.audit import DEFAULT_EPISODES
 from llara_data.audit.recording import AuditEpisode, dataset_sort_key, record_audit
 from llara_data.ids import stable_id, stable_seed
 from llara_data.record import read_episode
@@ -29,7 +30,6 @@ from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.tables import SCHEMAS
 
-DEFAULT_EPISODES = 3  # the sample size when neither a count nor an id is asked for
 MIN_ID_PREFIX = 4  # shortest id prefix accepted for --episode, as git takes short hashes
 
 LIST_IDS_HINT = 'llara-data sql "SELECT episode_id, task, partition, n_steps FROM episodes" --warehouse {warehouse}'
