@@ -34,7 +34,7 @@ def test_off_a_terminal_a_stage_prints_a_line_now_and_then_and_one_at_the_end(mo
     assert caplog.messages[-1] == "collect   100/100 episodes solved"
 
 
-def test_on_a_terminal_a_stage_redraws_one_line_with_rate_and_time_left(monkeypatch) -> None:
+def test_on_a_terminal_a_stage_draws_a_live_bar_that_gives_way_to_its_final_line(monkeypatch) -> None:
     out = Terminal()
     monkeypatch.setattr("sys.stdout", out)
     clock = iter(float(t) for t in range(1000))
@@ -43,10 +43,26 @@ def test_on_a_terminal_a_stage_redraws_one_line_with_rate_and_time_left(monkeypa
     stage.update(10)
     stage.update(20)
     text = out.getvalue()
-    assert text.count("\r") == 2 and "\n" not in text
-    assert "[############............] 20/40 episodes" in text and "s left" in text
+    assert "\n  annotate" not in text and "20/40 episodes" in text and "s left" in text  # one live line, redrawn
+    assert "━" in text  # rich's bar
     stage.finish(text="40 episodes")
     assert out.getvalue().endswith("  annotate  40 episodes\n")
+
+
+def test_work_that_was_ready_when_the_stage_began_shows_no_rate(monkeypatch) -> None:
+    """The annotate stage after collect: most shards were annotated as they were collected,
+    so they all arrive in the stage's first milliseconds; no 131967.0/s."""
+    out = Terminal()
+    monkeypatch.setattr("sys.stdout", out)
+    now = [100.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: now[0])
+    stage = Stage("annotate", "episodes", 40)
+    now[0] += 0.0003
+    stage.update(39)
+    assert "39/40 episodes (starting)" in out.getvalue() and "/s" not in out.getvalue()
+    now[0] += 3.0
+    stage.update(40)
+    assert "40/40 episodes (13.3/s)" in out.getvalue()  # over the stage's time, once it has some
 
 
 @pytest.mark.parametrize("total", [0, 1])

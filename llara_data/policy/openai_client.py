@@ -3,7 +3,7 @@
 
 One request per step, as the paper's evaluation starts a new conversation at each step:
 POST {base_url}/chat/completions with the query text and the front image as a PNG data
-URL, temperature 0 (greedy, as the paper decodes). Standard library only (urllib).
+URL, temperature 0 (greedy, as the paper decodes), sent with `httpx`.
 
 Timeouts, connection errors, 429 and 5xx are retried with exponential backoff (a 429's or
 503's Retry-After is honoured, within a cap); any other 4xx is the user's to fix (a wrong
@@ -14,13 +14,11 @@ that cannot answer would otherwise score as a policy that fails every step.
 from __future__ import annotations
 
 import base64
-import http.client
-import json
 import os
 import time
-import urllib.error
-import urllib.request
 from typing import Any
+
+import httpx
 
 from llara_data.policy.interface import PolicyError, Query
 
@@ -75,32 +73,31 @@ class OpenAIPolicy:
 
     def post(self, body: dict[str, Any]) -> Any:
         """POST `body` as JSON and return the decoded response, retrying what may pass."""
-        data = json.dumps(body).encode()
-        headers = {"Content-Type": "application/json", "Accept": "application/json"}
+        headers = {"Accept": "application/json"}
         if self.api_key:
             headers["Authorization"] = f"Bearer {self.api_key}"
         last = ""
-        for attempt in range(self.retries + 1):
-            wait = min(MAX_WAIT, self.backoff * 2**attempt)
-            try:
-                request = urllib.request.Request(self.url, data=data, headers=headers, method="POST")
-                with urllib.request.urlopen(request, timeout=self.timeout) as response:
-                    raw = response.read()
-            except urllib.error.HTTPError as exc:
-                detail = exc.read()[:300].decode("utf-8", "replace").strip()
-                if exc.code != 429 and exc.code < 500:
-                    raise PolicyError(f"HTTP {exc.code} from {self.url}: {detail or exc.reason}") from None
-                last = f"HTTP {exc.code} {detail or exc.reason}"
-                wait = max(wait, _retry_after(exc.headers.get("Retry-After")))
-            except (urllib.error.URLError, http.client.HTTPException, OSError) as exc:  # timeouts are OSErrors
-                last = f"{type(exc).__name__}: {getattr(exc, 'reason', exc)}"
-            else:
+        with httpx.Client(timeout=self.timeout, headers=headers) as client:
+            for attempt in range(self.retries + 1):
+                wait = min(MAX_WAIT, self.backoff * 2**attempt)
                 try:
-                    return json.loads(raw)
-                except ValueError:
-                    raise PolicyError(f"{self.url} answered with something other than JSON: {raw[:80]!r}") from None
-            if attempt < self.retries:
-                time.sleep(wait)
+                    response = client.post(self.url, json=body)
+                except httpx.TransportError as exc:  # timeouts, refused or broken connections
+                    last = f"{type(exc).__name__}: {exc}"
+                else:
+                    if not response.is_error:
+                        try:
+                            return response.json()
+                        except ValueError:
+                            start = response.content[:80]
+                            raise PolicyError(f"{self.url} answered with something other than JSON: {start!r}") from None
+                    detail = response.text[:300].strip() or response.reason_phrase
+                    if response.status_code != 429 and response.status_code < 500:
+                        raise PolicyError(f"HTTP {response.status_code} from {self.url}: {detail}")
+                    last = f"HTTP {response.status_code} {detail}"
+                    wait = max(wait, _retry_after(response.headers.get("Retry-After")))
+                if attempt < self.retries:
+                    time.sleep(wait)
         raise PolicyError(f"no answer from {self.url} after {self.retries + 1} tries; last: {last}")
 
 
