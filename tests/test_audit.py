@@ -7,6 +7,7 @@ import sys
 import uuid
 from collections import defaultdict
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -438,3 +439,38 @@ def test_verbatim_keeps_text_and_lines() -> None:
 def test_datasets_in_tab_order() -> None:
     rows = [dict(sample_id=str(i), dataset=d, step=0) for i, d in enumerate(["det", "temp", "mine", "inbc", "loc", "dinbc"])]
     assert list(_samples_by_dataset_and_step(rows)) == ["inbc", "dinbc", "loc", "det", "temp", "mine"]
+
+
+class _Camera(NamedTuple):
+    K: tuple[float, ...]
+    width: int
+    height: int
+    position: tuple[float, float, float]
+    rotation: tuple[float, float, float, float]
+
+
+def test_calibrated_cameras_and_object_poses_make_a_3d_view(tmp_path: Path) -> None:
+    """Both cameras where the calibration puts them, the objects at each step's poses, and a
+    3-D view of them beside the masks; what is logged without cameras stays as it was."""
+    item = _fixture()
+    for step, observation in enumerate(item.episode.observations):
+        upright = (0.0, 0.0, 0.0, 1.0)
+        observation.poses = {5: ((0.4, -0.3 + 0.5 * step, 0.02), upright), 6: ((0.4, 0.2, 0.0), upright)}
+    k = (355555.6, 0.0, 128.0, 0.0, 355555.6, 64.0, 0.0, 0.0, 1.0)
+    item.cameras = {
+        "front": _Camera(k, IMAGE_WIDTH, IMAGE_HEIGHT, (1000.41, 0.0, 1000.0), (0.6533, 0.6533, -0.2706, -0.2706)),
+        "top": _Camera(k, IMAGE_WIDTH, IMAGE_HEIGHT, (0.5, 0.0, 1000.0), (0.7071, 0.7071, 0.0, 0.0)),
+    }
+    path = Path(write_audit([item], tmp_path / "3d.rrd"))
+    found = _archetypes_by_entity(path)
+    root = "/" + episode_root(EPISODE_ID)
+    assert found[f"{root}/front"] == found[f"{root}/top"] == {"Pinhole", "Transform3D"}
+    assert "Points3D" in found[f"{root}/objects"] and "Boxes3D" in found[f"{root}/table"]
+    layout = _layout(path)
+    (scene,) = [e for e, c in layout.items() if c.get("ViewBlueprint:class_identifier") == ["3D"]]
+    assert layout[scene]["ViewBlueprint:display_name"] == ["3-D: cameras and objects"]
+    assert layout[scene]["ViewBlueprint:space_origin"] == [root]
+    entities = {e for e, kinds in found.items() if kinds - {"Clear"}}
+    shown = _shown(layout[f"{scene}/ViewContents"]["ViewContents:query"], root, entities)
+    assert {f"{root}/{v}/rgb" for v in ("front", "top")} | {f"{root}/objects", f"{root}/table"} <= shown
+    assert not {e for e in shown if "segmentation" in e or "/prompt" in e or "/conversations" in e}

@@ -8,16 +8,18 @@ import os
 import socket
 import subprocess
 import sys
+import time
 import urllib.request
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from prefect_server import start
+from prefect_server import stop as stop_process
 from rerun.chunk import RrdReader
 
 from llara_data.audit import episode_root
-from llara_data.audit import viewer as viewer_module
-from llara_data.audit.viewer import start_web_viewer, stop, web_viewer_url
+from llara_data.audit.viewer import serve_web_viewer, web_viewer_url
 from llara_data.cli.audit import add_audit_arguments, cmd_audit
 from llara_data.ids import episode_id
 from llara_data.record import write_episode
@@ -25,6 +27,7 @@ from llara_data.stages.audit import audit_warehouse, sample_episodes
 from llara_data.warehouse.layout import mcap_path
 from llara_data.warehouse.parquet import read_table, write_rows
 from tests.conftest import annotate_files, make_episode
+from tests.test_audit import _archetypes_by_entity
 
 RERUN = Path(sys.executable).with_name("rerun")
 TASKS = ("task_a", "task_b")
@@ -224,23 +227,54 @@ def test_cli_mistakes_are_one_line_and_exit_2(warehouse, capsys, argv: list[str]
     assert err.startswith("llara-data: error: ") and message in err and err.count("\n") == 1
 
 
-def test_cli_spawn_starts_the_native_viewer_on_the_file(warehouse, tmp_path: Path, monkeypatch, capsys) -> None:
+def test_the_stage_logs_the_stored_image_bytes_and_places_both_cameras(warehouse, tmp_path: Path) -> None:
+    """The frames' PNG bytes as stored (no decoded pixels), and each camera from the MCAP
+    file's calibration, for the 3-D view."""
     wh, ids = warehouse
-    started: list[list[str]] = []
+    result = audit_warehouse(wh, episode_ids=[ids[0]], out=tmp_path / "stored.rrd")
+    found = _archetypes_by_entity(Path(result.path))
+    root = "/" + episode_root(ids[0])
+    assert found[f"{root}/front/rgb"] == found[f"{root}/top/rgb"] == {"EncodedImage"}
+    assert found[f"{root}/front"] == found[f"{root}/top"] == {"Pinhole", "Transform3D"} and "Boxes3D" in found[f"{root}/table"]
+    logged = []
+    for chunk in RrdReader(result.path).store().stream():
+        if chunk.entity_path == f"{root}/front/rgb":
+            logged += [bytes(blob[0]) for blob in chunk.to_record_batch().column("EncodedImage:blob").to_pylist()]
+    frames = read_table(wh, "frames").to_pylist()
+    stored = {f["frame"]: f["image"]["bytes"] for f in frames if f["episode_id"] == ids[0] and f["view"] == "front"}
+    assert sorted(logged) == sorted(stored[str(step)] for step in range(3))
 
-    class FakeProcess:
-        pid = 4242
 
-    def fake_popen(argv, **kwargs):
-        started.append(argv)
-        assert kwargs.get("start_new_session") is True
-        return FakeProcess()
+def test_cli_spawn_streams_the_recording_to_the_viewer_on_its_port(warehouse, tmp_path: Path, capsys) -> None:
+    """`rr.spawn` starts a viewer unless one listens on the port already; here a headless
+    `rerun --save` listens there and keeps what it receives: the file's one recording, with
+    its entities and blueprints."""
+    wh, ids = warehouse
+    port, received = _free_port(), tmp_path / "received.rrd"
+    receiver = start([RERUN, "--bind", "127.0.0.1", "--port", str(port), "--save", received], os.environ, tmp_path / "rerun.log")
+    try:
+        _wait_for_port(port, receiver)
+        out = tmp_path / "spawn.rrd"
+        assert _cli(["--warehouse", str(wh), "--episode", ids[0], "--out", str(out), "--spawn", "--grpc-port", str(port)]) == 0
+        assert f"Rerun viewer on port {port}" in capsys.readouterr().out
+        time.sleep(1.0)  # the receiver writes what came in
+    finally:
+        stop_process(receiver)
+    got, sent = RrdReader(received), RrdReader(out)
+    assert [r.recording_id for r in got.recordings()] == [r.recording_id for r in sent.recordings()]
+    assert len(got.blueprints()) == len(sent.blueprints()) == 2
+    assert set(got.stream().collect().schema().entity_paths()) == set(sent.store().schema().entity_paths())
 
-    monkeypatch.setattr(viewer_module.subprocess, "Popen", fake_popen)
-    out = tmp_path / "spawn.rrd"
-    assert _cli(["--warehouse", str(wh), "--episode", ids[0], "--out", str(out), "--spawn"]) == 0
-    assert started == [[viewer_module.rerun_executable(), str(out.resolve())]]
-    assert "pid 4242" in capsys.readouterr().out
+
+def _wait_for_port(port: int, process: subprocess.Popen, seconds: float = 60.0) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and process.poll() is None:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return
+        except OSError:
+            time.sleep(0.2)
+    raise TimeoutError(f"nothing listens on port {port}")
 
 
 def test_spawn_and_serve_are_exclusive(warehouse, capsys) -> None:
@@ -260,32 +294,27 @@ def test_web_viewer_serves_the_recording(warehouse, tmp_path: Path) -> None:
     wh, ids = warehouse
     result = audit_warehouse(wh, episode_ids=[ids[0]], out=tmp_path / "web.rrd")
     web, grpc = _free_port(), _free_port()
-    process, url = start_web_viewer(result.path, web_port=web, grpc_port=grpc, ready_timeout_s=60)
+    stream, url = serve_web_viewer(result.path, web_port=web, grpc_port=grpc)
     try:
         assert url == web_viewer_url(web, grpc) and f"127.0.0.1%3A{grpc}%2Fproxy" in url
         with urllib.request.urlopen(f"http://127.0.0.1:{web}/", timeout=10) as page:
             assert page.status == 200 and b"<html" in page.read().lower()
+        socket.create_connection(("127.0.0.1", grpc), timeout=5).close()  # the recording's server
     finally:
-        stop(process)
-    assert process.poll() is not None
+        stream.disconnect()
 
 
-def test_web_viewer_on_a_taken_port_is_a_clear_error(warehouse, tmp_path: Path) -> None:
+@pytest.mark.parametrize("which", ["web", "grpc"])
+def test_web_viewer_on_a_taken_port_is_a_clear_error(warehouse, tmp_path: Path, which: str) -> None:
     wh, ids = warehouse
     result = audit_warehouse(wh, episode_ids=[ids[0]], out=tmp_path / "web.rrd")
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        # rerun either exits at once or never answers on the taken port: both are one clear error
-        with pytest.raises(RuntimeError, match="the web viewer did not (start|answer on port)"):
-            start_web_viewer(result.path, web_port=port, grpc_port=_free_port(), ready_timeout_s=20)
-
-
-def test_rerun_executable_is_the_sdks_binary() -> None:
-    exe = viewer_module.rerun_executable()
-    assert os.access(exe, os.X_OK)
-    assert subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60).stdout.startswith("rerun")
+        ports = {"web_port": port, "grpc_port": _free_port()} if which == "web" else {"web_port": _free_port(), "grpc_port": port}
+        with pytest.raises(RuntimeError, match=f"port {port}" if which == "web" else f"127.0.0.1:{port}"):
+            serve_web_viewer(result.path, **ports)
 
 
 def test_the_llara_data_audit_subcommand(warehouse, tmp_path: Path, capsys) -> None:

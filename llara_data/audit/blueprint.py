@@ -12,9 +12,14 @@ reads an answer beside the image it describes:
     +--------------------------------------+ the step, query and answer verbatim    |
     | top: rgb, boxes                      |                                        |
     |                                      +--------------------+-------------------+
-    +------------+------------+------------+ prompt, objects,   | reference images  |
-    | front mask | top mask   | rotation   | episode facts      | (framed on them)  |
-    +------------+------------+------------+--------------------+-------------------+
+    +-------+-------+-------+------------+ prompt, objects,   | reference images  |
+    | front | top   | 3-D   | rotation   | episode facts      | (framed on them)  |
+    | mask  | mask  |       |            |                    |                   |
+    +-------+-------+-------+------------+--------------------+-------------------+
+
+The 3-D view (when the episode's MCAP file calibrates its cameras) shows the table, the
+objects where they stand at the step, and both cameras placed from the calibration, each
+image drawn where it falls on the table.
 
 The RGB views leave the masks out, so object colours are seen as they are (a name says "red
 block": the block must look red); the masks have their own views. The side panels start
@@ -27,6 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import rerun.blueprint as rrb
+
+from llara_data.episode import VIEWS
 
 STEP_TIMELINE = "step"
 
@@ -50,6 +57,7 @@ class EpisodeLayout:
     datasets: list[str] = field(default_factory=list)  # entity path parts under conversations/, in tab order
     asset_views: list[AssetView] = field(default_factory=list)
     has_actions: bool = False
+    has_cameras: bool = False  # both cameras placed in 3-D from the calibration
 
 
 def _bounds(x0: float, x1: float, y0: float, y1: float) -> rrb.VisualBounds2D:
@@ -74,6 +82,18 @@ def _reference_views(assets: list[AssetView]) -> list[AssetView]:
     return [asset for asset in assets if asset.view == "front" or asset.part not in fronts]
 
 
+# The 3-D view's eye: in front of the table and above it, looking at its centre.
+_EYE = rrb.EyeControls3D(position=(1.6, 0.0, 0.9), look_target=(0.5, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0))
+
+
+def scene_view(root: str) -> rrb.Spatial3DView:
+    """The table in 3-D: the objects where they stand, and each camera's image where it
+    falls on the table (masks left out, as in the RGB views)."""
+    masks = [f"- $origin/{view}/segmentation" for view in VIEWS]
+    contents = ["+ $origin/**", *masks, "- $origin/prompt/**", "- $origin/conversations/**"]
+    return rrb.Spatial3DView(origin=root, name="3-D: cameras and objects", contents=contents, eye_controls=_EYE)
+
+
 def episode_tab(layout: EpisodeLayout) -> rrb.Container:
     """Images left (front over top, masks and rotation below), text right (conversations over
     the prompt and its reference images)."""
@@ -83,6 +103,8 @@ def episode_tab(layout: EpisodeLayout) -> rrb.Container:
         _image_view(f"{root}/front", "front segmentation", size, "$origin/segmentation"),
         _image_view(f"{root}/top", "top segmentation", size, "$origin/segmentation"),
     ]
+    if layout.has_cameras:
+        small.append(scene_view(root))
     if layout.has_actions:
         small.append(
             rrb.TimeSeriesView(

@@ -10,15 +10,20 @@ Entity layout (stable: tests, screenshots and users' own blueprints rely on it).
 
     <ep>                                   AnnotationContext (static): class id = segmentation id,
                                            label = object name (0 ground, 1 table, 2-4 robot)
-    <ep>/front/rgb, <ep>/top/rgb           Image, at every step
+    <ep>/front, <ep>/top                   Transform3D and Pinhole (static): each camera placed in
+                                           the table frame from the file's calibration, when it has one
+    <ep>/front/rgb, <ep>/top/rgb           EncodedImage, the stored PNG or JPEG bytes, at every step
+                                           (Image where the episode is in memory, decoded)
     <ep>/front/segmentation, .../top/...   SegmentationImage (object ids), at every step
     <ep>/front/boxes, <ep>/top/boxes       Boxes2D, pixel edges, labels = names, class ids = object ids
     <ep>/front/action/points               Points2D pick (green) and place (red), at front-image pixel centres
     <ep>/front/action/labels               Points2D "pick" and "place", small markers above the moved object
     <ep>/front/action/arrow                Arrows2D pick -> place, labelled "<primitive> <object>: rotate N°"
     <ep>/rotation_deg                      Scalars, the action's rotation in degrees
+    <ep>/table                             Boxes3D (static), the workspace (with cameras only)
+    <ep>/objects                           Points3D, each object's position at every step, labelled
     <ep>/prompt                            TextDocument (markdown, static): prompt, task, objects
-    <ep>/prompt/<asset>/<view>/rgb         Image (static) of each prompt asset
+    <ep>/prompt/<asset>/<view>/rgb         EncodedImage (static) of each prompt asset
     <ep>/prompt/<asset>/<view>/segmentation  SegmentationImage (static): episode object ids, 0 elsewhere
     <ep>/prompt/<asset>/<view>/boxes       Boxes2D (static) from the boxes rows of that asset
     <ep>/conversations/<dataset>           TextDocument (markdown) per step: every sample of that
@@ -45,7 +50,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import rerun as rr
@@ -54,7 +59,8 @@ from llara_data import storage
 from llara_data.audit.blueprint import STEP_TIMELINE, AssetView, EpisodeLayout, audit_blueprint, opening_blueprint
 from llara_data.audit.markdown import conversation_markdown, object_name, prompt_markdown
 from llara_data.datasets import registry
-from llara_data.episode import SEG_GROUND, SEG_ROBOT, SEG_TABLE, VIEWS, Episode, PromptAsset
+from llara_data.episode import SEG_GROUND, SEG_ROBOT, SEG_TABLE, VIEWS, Episode, Observation, PromptAsset, View
+from llara_data.sim.workspace import TABLE_CENTRE, TABLE_X, TABLE_Y
 
 Row = Mapping[str, Any]
 
@@ -78,6 +84,16 @@ _LABEL_LIFT = 20.0
 _ASSET_MARGIN = 10
 
 
+class Camera(Protocol):
+    """A calibrated camera (`record.read_cameras` gives them): intrinsics and pose in the table frame."""
+
+    K: Sequence[float]  # 3x3, row-major, pixels
+    width: int
+    height: int
+    position: Sequence[float]  # metres
+    rotation: Sequence[float]  # xyzw, the optical frame (x right, y down, z forward)
+
+
 @dataclass
 class AuditEpisode:
     """One episode to audit with the warehouse rows that were derived from it."""
@@ -87,6 +103,7 @@ class AuditEpisode:
     boxes: list[dict[str, Any]] = field(default_factory=list)  # `boxes` table rows
     actions: list[dict[str, Any]] = field(default_factory=list)  # `actions` table rows
     conversations: list[dict[str, Any]] = field(default_factory=list)  # `conversations` table rows
+    cameras: Mapping[str, Camera] = field(default_factory=dict)  # view -> its calibrated camera
 
 
 def episode_root(episode_id: str) -> str:
@@ -169,8 +186,9 @@ def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:
             static=True,
         )
 
-    front = episode.observations[0].views["front"].rgb
+    front_size = _size(episode.observations[0].views["front"])
     asset_views = _log_prompt(rec, root, episode, boxes_by_frame)
+    _log_cameras(rec, root, item.cameras)
 
     n_steps = len(episode.observations)
     for step, observation in enumerate(episode.observations):
@@ -179,10 +197,11 @@ def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:
             view = observation.views.get(view_name)
             if view is None:
                 continue
-            rec.log(f"{root}/{view_name}/rgb", rr.Image(view.rgb))
+            rec.log(f"{root}/{view_name}/rgb", _image(view))
             rec.log(f"{root}/{view_name}/segmentation", rr.SegmentationImage(view.segm))
             _log_boxes(rec, f"{root}/{view_name}/boxes", boxes_by_frame.get((str(step), view_name), []))
-        front_size = observation.views["front"].rgb.shape[:2]
+        if item.cameras:
+            _log_objects(rec, root, episode, observation)
         front_boxes = boxes_by_frame.get((str(step), "front"), [])
         _log_action(rec, root, episode, actions_by_step.get(step), front_boxes, view_size=front_size)
         for dataset, by_step in samples.items():
@@ -192,10 +211,64 @@ def _log_episode(rec: rr.RecordingStream, item: AuditEpisode) -> EpisodeLayout:
     return EpisodeLayout(
         root=root,
         title=f"{episode.task} · {episode.partition} · {item.episode_id}",
-        image_size=(int(front.shape[0]), int(front.shape[1])),
+        image_size=front_size,
         datasets=[rr.escape_entity_path_part(dataset) for dataset in samples],
         asset_views=asset_views,
         has_actions=bool(actions_by_step),
+        has_cameras=bool(item.cameras),
+    )
+
+
+def _size(view: View) -> tuple[int, int]:
+    """(height, width) of a view's image, from the header of one still encoded."""
+    encoded = getattr(view, "size", None)  # `record.encoded.EncodedView`
+    return (int(encoded[0]), int(encoded[1])) if encoded else (int(view.rgb.shape[0]), int(view.rgb.shape[1]))
+
+
+def _image(view: View) -> rr.Image | rr.EncodedImage:
+    """A view's image as the warehouse stores it: its PNG or JPEG bytes, not decoded, when it
+    is still encoded (`read_episode(keep_encoded=True)`), else its pixels."""
+    data, format = getattr(view, "data", None), getattr(view, "format", None)
+    if data is not None and format is not None:
+        return rr.EncodedImage(contents=data, media_type=f"image/{format}")
+    return rr.Image(view.rgb)
+
+
+def _log_cameras(rec: rr.RecordingStream, root: str, cameras: Mapping[str, Camera]) -> None:
+    """Each calibrated camera at its pose, its image drawn at the table's distance (VIMA's
+    cameras stand about a kilometre away), and the workspace for the images to fall on."""
+    for view, camera in cameras.items():
+        position = np.asarray(camera.position, dtype=np.float64)
+        pose = rr.Transform3D(translation=position, quaternion=rr.Quaternion(xyzw=camera.rotation))
+        rec.log(f"{root}/{view}", pose, static=True)
+        distance = float(np.linalg.norm(position - (*TABLE_CENTRE, 0.0)))
+        pinhole = rr.Pinhole(
+            image_from_camera=np.asarray(camera.K, dtype=np.float64).reshape(3, 3),
+            width=camera.width,
+            height=camera.height,
+            camera_xyz=rr.ViewCoordinates.RDF,
+            image_plane_distance=distance,
+        )
+        rec.log(f"{root}/{view}", pinhole, static=True)
+    if cameras:
+        size = (TABLE_X[1] - TABLE_X[0], TABLE_Y[1] - TABLE_Y[0], 0.0)
+        rec.log(f"{root}/table", rr.Boxes3D(centers=[(*TABLE_CENTRE, 0.0)], sizes=[size], labels=["table"]), static=True)
+
+
+def _log_objects(rec: rr.RecordingStream, root: str, episode: Episode, observation: Observation) -> None:
+    """The objects at their positions of this step, named and coloured as in the masks."""
+    ids = sorted(observation.poses)
+    if not ids:
+        rec.log(f"{root}/objects", rr.Clear(recursive=False))
+        return
+    rec.log(
+        f"{root}/objects",
+        rr.Points3D(
+            [observation.poses[i][0] for i in ids],
+            labels=[object_name(episode, i) for i in ids],
+            class_ids=ids,
+            radii=0.02,
+        ),
     )
 
 
@@ -315,7 +388,7 @@ def _log_prompt(
             if view is None:
                 continue
             base = f"{root}/prompt/{part}/{view_name}"
-            rec.log(f"{base}/rgb", rr.Image(view.rgb), static=True)
+            rec.log(f"{base}/rgb", _image(view), static=True)
             rec.log(f"{base}/segmentation", rr.SegmentationImage(view.segm), static=True)
             rows = boxes_by_frame.get((name, view_name), [])
             if rows:

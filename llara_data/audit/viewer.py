@@ -1,59 +1,75 @@
-"""Open a written `.rrd` the way Rerun users expect: `rerun FILE` for the native viewer, or
-`rerun --serve-web FILE` for the web viewer in a browser.
+"""Open a written `.rrd` with Rerun's own viewers: the native one (`rr.spawn`), or the web
+viewer in a browser (a gRPC server sink and `rr.serve_web_viewer`).
 
-The recording is already a complete file, so the viewer is the `rerun` CLI that ships with
-rerun-sdk, run on that file (what `rr.spawn` would start, without streaming the data again).
+The file's stores (its recording and its blueprints) are streamed to the viewer as they
+are: `log_file_from_path` forwards an `.rrd` whole, and the stream that carries it takes
+the recording's own application and recording id, so the viewer holds one recording,
+the one in the file.
 """
 
 from __future__ import annotations
 
-import importlib.util
-import os
-import re
-import shutil
-import subprocess
+import socket
 import sys
-import tempfile
-import time
-import urllib.error
-import urllib.request
 from pathlib import Path
+from typing import TYPE_CHECKING
 from urllib.parse import quote
+
+if TYPE_CHECKING:  # rerun loads when a viewer is opened, not when the command line is built
+    import rerun as rr
 
 DEFAULT_WEB_PORT = 9090  # rerun's own defaults
 DEFAULT_GRPC_PORT = 9876
-DEFAULT_BIND = "127.0.0.1"  # not rerun's 0.0.0.0: an audit holds a warehouse's data; ask to share it
+DEFAULT_BIND = "127.0.0.1"  # not rerun's 0.0.0.0: the data of an audit is a warehouse's; ask to share it
 
 
-def rerun_executable() -> str:
-    """The `rerun` binary of the installed rerun-sdk (honouring `RERUN_CLI_PATH`, as its own
-    launcher does), else the first `rerun` on PATH."""
-    if os.environ.get("RERUN_CLI_PATH"):
-        return os.environ["RERUN_CLI_PATH"]
-    spec = importlib.util.find_spec("rerun_cli")
-    if spec is not None and spec.origin:
-        package = Path(spec.origin).parent
-        suffix = ".exe" if sys.platform.startswith("win") else ""
-        candidates = [package / "Rerun.app" / "Contents" / "MacOS" / "Rerun"] if sys.platform == "darwin" else []
-        candidates.append(package / f"rerun{suffix}")
-        for candidate in candidates:
-            if candidate.is_file():
-                return str(candidate)
-    found = shutil.which("rerun")
-    if found:
-        return found
-    raise FileNotFoundError("the rerun viewer is not installed (pip install rerun-sdk)")
+def _stream_of(path: str | Path) -> rr.RecordingStream:
+    """A recording stream that carries the file's recording under its own ids."""
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
+    (entry, *_) = RrdReader(path).recordings()
+    return rr.RecordingStream(entry.application_id, recording_id=entry.recording_id)
 
 
-def spawn_viewer(path: Path) -> subprocess.Popen:
-    """Start the native viewer on `path`, detached (it outlives this process), and return it."""
-    return subprocess.Popen(
-        [rerun_executable(), str(path)],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        start_new_session=True,
-    )
+def _rerun_beside_python() -> str | None:
+    """The `rerun` launcher of this environment (rerun-sdk installs it beside the
+    interpreter), for a process started without the environment on its PATH."""
+    launcher = Path(sys.executable).with_name("rerun")
+    return str(launcher) if launcher.is_file() else None
+
+
+def spawn_viewer(path: str | Path, port: int = DEFAULT_GRPC_PORT) -> None:
+    """Start the native viewer, detached (or use the one listening on `port` already), and
+    stream `path` to it."""
+    import rerun as rr
+
+    rec = _stream_of(path)
+    rr.spawn(port=port, recording=rec, executable_path=_rerun_beside_python())
+    _send(rec, path)
+
+
+def serve_web_viewer(
+    path: str | Path, web_port: int = DEFAULT_WEB_PORT, grpc_port: int = DEFAULT_GRPC_PORT, bind: str = DEFAULT_BIND
+) -> tuple[rr.RecordingStream, str]:
+    """Serve `path` to web browsers: the recording from a gRPC server on `bind`, the
+    viewer's page (code only, no data) from `rr.serve_web_viewer`. Returns the stream
+    that holds the server (disconnect it to stop) and the URL to open. Raises
+    RuntimeError when a port is taken."""
+    import rerun as rr
+
+    _check_free(bind, grpc_port)
+    rec = _stream_of(path)
+    sink = rr.GrpcServerSink(bind_ip=bind, port=grpc_port)
+    rec.set_sinks(sink)
+    try:
+        rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=sink.uri)
+    except RuntimeError as exc:
+        rec.disconnect()
+        raise RuntimeError(f"the web viewer did not start on port {web_port}: {exc}") from None
+    _send(rec, path)
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::", "127.0.0.1") else bind
+    return rec, web_viewer_url(web_port, grpc_port, host)
 
 
 def web_viewer_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> str:
@@ -62,63 +78,15 @@ def web_viewer_url(web_port: int, grpc_port: int, host: str = "127.0.0.1") -> st
     return f"http://{host}:{web_port}/?url={quote(proxy, safe='')}"
 
 
-def start_web_viewer(
-    path: Path,
-    web_port: int = DEFAULT_WEB_PORT,
-    grpc_port: int = DEFAULT_GRPC_PORT,
-    bind: str = DEFAULT_BIND,
-    ready_timeout_s: float = 30.0,
-) -> tuple[subprocess.Popen, str]:
-    """Serve `path` to web browsers (`rerun --serve-web`) and wait until the page answers.
+def _send(rec: rr.RecordingStream, path: str | Path) -> None:
+    rec.log_file_from_path(Path(path))
+    rec.flush()
 
-    Returns the server process and the URL to open; stop it with `stop`. Raises RuntimeError
-    (the server stopped) if it exits or does not answer within `ready_timeout_s`, e.g. when a
-    port is in use.
-    """
-    command = [
-        rerun_executable(), "--serve-web", "--bind", bind,
-        "--web-viewer-port", str(web_port), "--port", str(grpc_port), str(path),
-    ]  # fmt: skip
-    # Its log goes to a file, not to a pipe nobody drains (a full pipe would stall the server).
-    log = tempfile.TemporaryFile()
-    try:
-        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=log)
-    except BaseException:
-        log.close()
-        raise
-    process.log = log  # type: ignore[attr-defined]  # closed by stop()
-    host = "127.0.0.1" if bind in ("0.0.0.0", "::", "127.0.0.1") else bind
-    deadline = time.monotonic() + ready_timeout_s
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            log.seek(0)
-            lines = _strip_ansi(log.read().decode(errors="replace")).strip().splitlines()
-            stop(process)
-            raise RuntimeError(f"the web viewer did not start: {lines[-1] if lines else f'exit status {process.returncode}'}")
+
+def _check_free(bind: str, port: int) -> None:
+    """Rerun's gRPC sink only logs a taken port; say it here, as one error."""
+    with socket.socket(socket.AF_INET6 if ":" in bind else socket.AF_INET) as probe:
         try:
-            with urllib.request.urlopen(f"http://{host}:{web_port}/", timeout=1.0) as response:
-                if response.status == 200:
-                    return process, web_viewer_url(web_port, grpc_port, host)
-        except (urllib.error.URLError, OSError):
-            pass
-        time.sleep(0.2)
-    stop(process)
-    raise RuntimeError(f"the web viewer did not answer on port {web_port} within {ready_timeout_s:.0f} s")
-
-
-def stop(process: subprocess.Popen, timeout_s: float = 5.0) -> None:
-    """Stop a server started here: terminate, then kill if it lingers."""
-    if process.poll() is None:
-        process.terminate()
-        try:
-            process.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(timeout=timeout_s)
-    log = getattr(process, "log", None)
-    if log is not None:
-        log.close()
-
-
-def _strip_ansi(text: str) -> str:
-    return re.sub(r"\x1b\[[0-9;]*m", "", text)
+            probe.bind((bind, port))
+        except OSError as exc:
+            raise RuntimeError(f"the recording's server cannot listen on {bind}:{port}: {exc.strerror}") from None

@@ -69,7 +69,7 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         type=_port,
         default=DEFAULT_GRPC_PORT,
         metavar="PORT",
-        help=f"--serve: data port (default {DEFAULT_GRPC_PORT})",
+        help=f"--spawn, --serve: the port the recording streams through (default {DEFAULT_GRPC_PORT})",
     )
     parser.add_argument(
         "--bind",
@@ -115,38 +115,39 @@ def cmd_audit(args: argparse.Namespace) -> int:
     if (args.spawn or args.serve) and storage.is_remote(path):
         fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")
     if args.spawn:
-        return _spawn(path)
+        return _spawn(path, args.grpc_port)
     if args.serve:
-        return _serve(path, args.web_port, args.grpc_port, args.bind)
+        return _serve(args, path)
     print(f"Open it:   rerun {path}")
     return 0
 
 
-def _spawn(path: str) -> int:
+def _spawn(path: str, port: int) -> int:
     from llara_data.audit.viewer import spawn_viewer
 
     try:
-        process = spawn_viewer(path)
-    except OSError as exc:
-        fail(f"cannot start the Rerun viewer: {exc.strerror or exc}")
-    print(f"Viewer:    started (pid {process.pid})")
+        spawn_viewer(path, port)
+    except (RuntimeError, OSError) as exc:
+        fail(f"cannot start the Rerun viewer: {exc}")
+    print(f"Viewer:    the recording is in the Rerun viewer on port {port}")
     return 0
 
 
-def _serve(path: str, web_port: int, grpc_port: int, bind: str) -> int:
-    from llara_data.audit.viewer import start_web_viewer, stop
+def _serve(args: argparse.Namespace, path: str) -> int:
+    import rerun as rr
+
+    from llara_data.audit.viewer import serve_web_viewer
 
     try:
-        process, url = start_web_viewer(path, web_port=web_port, grpc_port=grpc_port, bind=bind)
+        stream, url = serve_web_viewer(path, web_port=args.web_port, grpc_port=args.grpc_port, bind=args.bind)
     except (RuntimeError, OSError) as exc:
         fail(str(exc))
     print(f"Serving:   {url}   (Ctrl-C stops)", flush=True)
     try:
-        return process.wait()
-    except KeyboardInterrupt:
-        return 0
+        rr.script_teardown(args)  # Rerun's own wait of a serving script: until Ctrl-C
     finally:
-        stop(process)
+        stream.disconnect()
+    return 0
 
 
 AUDIT = Command("audit", "a Rerun recording of chosen episodes and their conversations", add_audit_arguments, cmd_audit)

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple, NoReturn
 
 import numpy as np
 import zstandard
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
@@ -82,6 +83,24 @@ def read_episode_meta(path: str | Path) -> dict[str, Any]:
         return _EpisodeReader(str(path)).meta()
 
 
+class CameraModel(NamedTuple):
+    """A camera as the file's calibration and transform place it: intrinsics and pose in the world."""
+
+    K: tuple[float, ...]  # 3x3, row-major, pixels
+    width: int
+    height: int
+    position: tuple[float, float, float]  # metres, table frame
+    rotation: tuple[float, float, float, float]  # xyzw; the optical frame: x right, y down, z forward
+
+
+def read_cameras(path: str | Path) -> dict[str, CameraModel]:
+    """The views whose camera the file calibrates (`/camera/<view>/calibration` and its
+    `/tf` transform), with their model; {} for a file without calibration (imports of
+    another image size). Raises McapEpisodeError like `read_episode`."""
+    with _input_errors(str(path)):
+        return _EpisodeReader(str(path)).cameras()
+
+
 @contextmanager
 def _input_errors(path: str) -> Iterator[None]:
     """Report library errors on bad input as McapEpisodeError naming the file."""
@@ -124,6 +143,23 @@ class _EpisodeReader:
         meta["objects"] = self.objects(self.single(singles, layout.TOPIC_OBJECTS))
         meta["recorded"] = next((dict(m.metadata) for m in self.reader.iter_metadata() if m.name == layout.METADATA_NAME), {})
         return meta
+
+    def cameras(self) -> dict[str, CameraModel]:
+        calibrations: dict[str, CameraCalibration] = {}
+        poses: dict[str, Pose] = {}
+        for schema, channel, message in self.reader.iter_messages(log_time_order=False):
+            if channel.topic == layout.TOPIC_TF:
+                transform = self.proto(schema, channel, message, FrameTransform)
+                t, r = transform.translation, transform.rotation
+                poses[transform.child_frame_id] = ((t.x, t.y, t.z), (r.x, r.y, r.z, r.w))
+            elif channel.topic.startswith("/camera/") and channel.topic.endswith("/" + layout.CALIBRATION_KIND):
+                calibration = self.proto(schema, channel, message, CameraCalibration)
+                calibrations[channel.topic.split("/")[2]] = calibration
+        return {
+            view: CameraModel(tuple(c.K), c.width, c.height, *poses[c.frame_id])
+            for view, c in sorted(calibrations.items())
+            if c.frame_id in poses
+        }
 
     def episode(self) -> Episode:
         singles: dict[str, list[dict[str, Any]]] = {layout.TOPIC_EPISODE: [], layout.TOPIC_OBJECTS: []}

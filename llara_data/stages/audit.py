@@ -24,7 +24,7 @@ from llara_data import storage
 from llara_data.audit import DEFAULT_EPISODES
 from llara_data.audit.recording import AuditEpisode, dataset_sort_key, record_audit
 from llara_data.ids import stable_id, stable_seed
-from llara_data.record import read_episode
+from llara_data.record import read_cameras, read_episode
 from llara_data.warehouse.layout import audit_path, mcap_path
 from llara_data.warehouse.manifest import files_as_of
 from llara_data.warehouse.parquet import read_table
@@ -297,11 +297,12 @@ def make_audit(
         for e in chosen:
             eid = e["episode_id"]
             yield AuditEpisode(
-                episode=read_episode(files[eid]),
+                episode=read_episode(files[eid], keep_encoded=True),  # logged as the stored bytes
                 episode_id=eid,
                 boxes=boxes[eid],
                 actions=sorted(actions[eid], key=lambda r: r["step"]),
                 conversations=talks[eid],
+                cameras=read_cameras(files[eid]),
             )
 
     target = str(out) if out is not None else audit_path(warehouse, default_audit_name(ids, wanted_datasets))
