@@ -12,20 +12,11 @@ from __future__ import annotations
 from collections.abc import Iterable, Iterator
 from functools import partial
 
-from llara_data.datasets.bc import (
-    NO_HISTORY,
-    SINGLE_STEP,
-    PolicyState,
-    action_text,
-    build_query,
-    check_plan,
-    single_object,
-    text_move,
-)
-from llara_data.datasets.inbc import INSTRUCTION_POOL, generate_steps
+from llara_data.datasets.bc import NO_HISTORY, SINGLE_STEP, PolicyState, action_text, build_query, check_plan, single_object
+from llara_data.datasets.inbc import INSTRUCTION_POOL, generate_steps, text_evaluation
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
-from llara_data.datasets.spec import DatasetSpec, Evaluation
+from llara_data.datasets.spec import DatasetSpec
 from llara_data.text.formats import located, obj, scene
 
 NAME = "dinbc"
@@ -68,11 +59,5 @@ SPEC = DatasetSpec(
     audit_rank=20,
     pools=(INSTRUCTION_POOL,),
     variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
-    evaluation=Evaluation(
-        query=lambda state, _describe, instruction: query(state, instruction or ""),
-        read=text_move,
-        write=action_text,
-        describe="boxes",
-        instruction_pool=INSTRUCTION_POOL,
-    ),
+    evaluation=text_evaluation(query, "boxes"),
 )

@@ -71,6 +71,18 @@ def generate(episodes: Iterable[EpisodeTables], ctx: Context, history: bool = Tr
     return generate_steps(NAME, query, episodes, ctx, history, multi_step)
 
 
+def text_evaluation(query_of: Callable[[PolicyState, str], str], describe: str) -> Evaluation:
+    """How a policy is scored through inbc's or dinbc's form: the dataset's query ending in
+    the shared instruction, answers in LLaRA text."""
+    return Evaluation(
+        query=lambda state, _describe, instruction: query_of(state, instruction or ""),
+        read=text_move,
+        write=action_text,
+        describe=describe,
+        instruction_pool=INSTRUCTION_POOL,
+    )
+
+
 SPEC = DatasetSpec(
     name=NAME,
     generate=generate,
@@ -81,11 +93,5 @@ SPEC = DatasetSpec(
     audit_rank=10,
     pools=(INSTRUCTION_POOL,),
     variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
-    evaluation=Evaluation(
-        query=lambda state, _describe, instruction: query(state, instruction or ""),
-        read=text_move,
-        write=action_text,
-        describe="names",
-        instruction_pool=INSTRUCTION_POOL,
-    ),
+    evaluation=text_evaluation(query, "names"),
 )
