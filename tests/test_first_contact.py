@@ -16,7 +16,7 @@ import duckdb
 import pytest
 from conftest import shared_path
 
-from llara_data.config import RunConfig
+from llara_data.config import DEFAULT_DATASETS, RunConfig
 from llara_data.text.templates import DEFAULT_DIR
 from llara_data.warehouse.parquet import read_table
 from llara_data_flows.pipeline import run_pipeline
@@ -98,7 +98,7 @@ def test_annotate_and_generate_redo_an_imported_warehouse_only_where_something_c
     annotated = run_pipeline(RunConfig(source="warehouse", stage="annotate", datasets=(), **base))
     assert annotated.work() == {"simulated": 0, "annotated": 0, "generated": 0, "mixed": 0, "skipped": 1}
     generated = run_pipeline(RunConfig(source="warehouse", stage="generate", **base))
-    assert (generated.generated, generated.mixed) == (0, 0) and generated.skipped == 11 + 1
+    assert (generated.generated, generated.mixed) == (0, 0) and generated.skipped == len(DEFAULT_DATASETS) + 1
     assert generated.episodes == annotated.episodes > 0
     assert all(read_table(warehouse, name).equals(table) for name, table in before.items())
 

@@ -100,7 +100,7 @@ def test_worker_processes_and_a_dask_cluster_of_two_give_the_same_rows_as_one_wo
         assert read_table(tmp_path, name).equals(read_table(Path(config.warehouse), name)), name
 
 
-def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path, monkeypatch) -> None:
+def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path, tmp_path_factory, monkeypatch) -> None:
     """`memory://` stands for an object store (no rename, no flock, reached only through
     fsspec); one worker, so the flow's tasks share the process that holds it."""
     from llara_data import storage
@@ -119,7 +119,7 @@ def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path,
     assert all(p.startswith("mcap/") for p in episodes.column("mcap_path").to_pylist())  # relative to the root
     assert composition(url) == composition(config.warehouse)
     assert check_warehouse(url) == []
-    recording = tmp_path / "remote-audit.rrd"
+    recording = tmp_path_factory.mktemp("verify") / "remote-audit.rrd"  # a local copy, for `rerun rrd verify`
     recording.write_bytes(storage.read_bytes(summary.recording))
     verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stdout + verify.stderr
