@@ -59,14 +59,14 @@ class Stage:
         self._line(f"  {self.name:<9} {text or self._count()}")
 
     def _draw(self) -> None:
+        text, total = f"{self._count()} ({self._rate()})", max(self.total, 1)
         if self._live is None:
             columns = (TextColumn(f"  {self.name:<9}"), BarColumn(bar_width=BAR_WIDTH), TextColumn("{task.description}"))
             self._live = Progress(*columns, console=Console(file=sys.stdout), transient=True, auto_refresh=False)
-            self._task = self._live.add_task("", total=max(self.total, 1))
+            self._task = self._live.add_task(text, total=total, completed=self.done)
             self._live.start()
         assert self._task is not None
-        text = f"{self._count()} ({self._rate()})"
-        self._live.update(self._task, completed=self.done, total=max(self.total, 1), description=text)
+        self._live.update(self._task, completed=self.done, total=total, description=text)
         self._live.refresh()
 
     def _line(self, line: str) -> None:
