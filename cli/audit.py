@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from llara_data import storage
+from llara_data.audit import DEFAULT_EPISODES
 from llara_data.audit.viewer import DEFAULT_BIND, DEFAULT_GRPC_PORT, DEFAULT_WEB_PORT
 from llara_data.config import DEFAULT_WAREHOUSE
 from llara_data_cli.common import Command, fail, split_csv, warehouse_flag
@@ -34,13 +35,13 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
     )
     parser.add_argument(
         "--episodes", type=int, metavar="N",
-        help="sample N episodes, seeded and spread over tasks and partitions (default 3, or 0 with --episode)",
+        help=f"sample N episodes, seeded and spread over tasks and partitions (default {DEFAULT_EPISODES}, 0 with --episode)",
     )  # fmt: skip
     parser.add_argument(
         "--episode", dest="episode_ids", action="extend", type=split_csv, default=[], metavar="ID",
         help="audit this episode (its id, or a unique prefix of 4+ characters); repeatable or comma-separated",
     )  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0, metavar="S", help="the sampling seed (default 0)")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="the sampling seed (default %(default)s)")
     parser.add_argument(
         "--dataset", dest="datasets", action="extend", type=split_csv, metavar="NAME",
         help="only this dataset's conversations (default all); repeatable or comma-separated",
@@ -68,7 +69,7 @@ def add_audit_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPar
         type=_port,
         default=DEFAULT_GRPC_PORT,
         metavar="PORT",
-        help=f"--serve: data port (default {DEFAULT_GRPC_PORT})",
+        help=f"--spawn, --serve: the port the recording streams through (default {DEFAULT_GRPC_PORT})",
     )
     parser.add_argument(
         "--bind",
@@ -114,38 +115,39 @@ def cmd_audit(args: argparse.Namespace) -> int:
     if (args.spawn or args.serve) and storage.is_remote(path):
         fail(f"the recording is at {path}; to open it here, write it locally with --out FILE.rrd")
     if args.spawn:
-        return _spawn(path)
+        return _spawn(path, args.grpc_port)
     if args.serve:
-        return _serve(path, args.web_port, args.grpc_port, args.bind)
+        return _serve(args, path)
     print(f"Open it:   rerun {path}")
     return 0
 
 
-def _spawn(path: str) -> int:
+def _spawn(path: str, port: int) -> int:
     from llara_data.audit.viewer import spawn_viewer
 
     try:
-        process = spawn_viewer(path)
-    except OSError as exc:
-        fail(f"cannot start the Rerun viewer: {exc.strerror or exc}")
-    print(f"Viewer:    started (pid {process.pid})")
+        spawn_viewer(path, port)
+    except (RuntimeError, OSError) as exc:
+        fail(f"cannot start the Rerun viewer: {exc}")
+    print(f"Viewer:    the recording is in the Rerun viewer on port {port}")
     return 0
 
 
-def _serve(path: str, web_port: int, grpc_port: int, bind: str) -> int:
-    from llara_data.audit.viewer import start_web_viewer, stop
+def _serve(args: argparse.Namespace, path: str) -> int:
+    import rerun as rr
+
+    from llara_data.audit.viewer import serve_web_viewer
 
     try:
-        process, url = start_web_viewer(path, web_port=web_port, grpc_port=grpc_port, bind=bind)
+        stream, url = serve_web_viewer(path, web_port=args.web_port, grpc_port=args.grpc_port, bind=args.bind)
     except (RuntimeError, OSError) as exc:
         fail(str(exc))
     print(f"Serving:   {url}   (Ctrl-C stops)", flush=True)
     try:
-        return process.wait()
-    except KeyboardInterrupt:
-        return 0
+        rr.script_teardown(args)  # Rerun's own wait of a serving script: until Ctrl-C
     finally:
-        stop(process)
+        stream.disconnect()
+    return 0
 
 
 AUDIT = Command("audit", "a Rerun recording of chosen episodes and their conversations", add_audit_arguments, cmd_audit)

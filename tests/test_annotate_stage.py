@@ -8,14 +8,14 @@ import numpy as np
 from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 
 from llara_data.record import write_episode
-from llara_data.stages.annotate import TABLES, annotate_shard
+from llara_data.stages.annotate import TABLES
 from llara_data.stages.collect import AnnotateAs, collect_shard
 from llara_data.stages.units import annotate_code, annotate_key
 from llara_data.stages.waves import Shard
 from llara_data.warehouse.attempt import Attempt
 from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
-from tests.conftest import make_episode
+from tests.conftest import annotate_files, make_episode
 from tests.test_record import rewrite
 
 
@@ -39,7 +39,7 @@ def test_bad_files_are_rejected_with_reasons_and_good_ones_annotated(tmp_path: P
     missing = tmp_path / "missing.mcap"
     paths = [str(p) for p in (good, truncated, garbage, no_episode, mismatch, missing)]
 
-    counts = annotate_shard(paths, Warehouse.at(tmp_path / "wh"), "p0", "run")
+    counts = annotate_files(paths, Warehouse.at(tmp_path / "wh"), "p0", "run")
 
     assert counts["episodes"] == 1 and counts["rejects"] == 5
     rejects = {Path(r["source_path"]).name: r for r in read_table(Warehouse.at(tmp_path / "wh"), "rejects").to_pylist()}
@@ -57,7 +57,7 @@ def test_hidden_objects_are_recorded_per_frame(tmp_path: Path) -> None:
     episode = make_episode(0)
     for view in episode.observations[1].views.values():
         view.segm[view.segm == 7] = 1  # the second red block is hidden at step 1
-    annotate_shard([str(write_episode(episode, tmp_path / "e.mcap"))], Warehouse.at(tmp_path / "wh"), "p0", "run")
+    annotate_files([str(write_episode(episode, tmp_path / "e.mcap"))], Warehouse.at(tmp_path / "wh"), "p0", "run")
     frames = {(r["frame"], r["view"]): r for r in read_table(Warehouse.at(tmp_path / "wh"), "frames").to_pylist()}
     assert frames[("1", "front")]["hidden_object_ids"] == [7]
     assert frames[("0", "front")]["hidden_object_ids"] == []
@@ -83,7 +83,7 @@ def test_a_shard_annotated_while_collected_has_the_rows_of_one_annotated_from_it
         for path, copy in zip(paths, copies, strict=True):
             copy.parent.mkdir(parents=True, exist_ok=True)
             copy.write_bytes(Path(path).read_bytes())
-        assert annotate_shard([str(c) for c in copies], into_late, shard.key, "run") == counts
+        assert annotate_files([str(c) for c in copies], into_late, shard.key, "run") == counts
     for table in (*TABLES, "rejects"):
         assert read_table(into_early, table).equals(read_table(into_late, table)), table
 

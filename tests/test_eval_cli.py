@@ -14,6 +14,8 @@ from llara_data.warehouse.sql import query
 from llara_data_cli.common import Parser
 from llara_data_cli.evaluate import add_eval_arguments, cmd_eval
 
+pytestmark = pytest.mark.usefixtures("harness")  # the eval flow runs in this process
+
 
 def parser() -> argparse.ArgumentParser:
     """`llara-data` with the eval subcommand, as the main parser wires it."""

@@ -18,7 +18,7 @@ from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import MANIFEST
 from llara_data.warehouse.parquet import write_rows
 from llara_data.warehouse.views import DATABASE_NAME, publish_views
-from tests.conftest import make_episode
+from tests.conftest import annotate_files, make_episode
 
 ATTEMPT = "20990101T000000000000x1"
 
@@ -292,7 +292,6 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     from llara_data.datasets.check import check_rows, check_warehouse
     from llara_data.datasets.inputs import load_episodes
     from llara_data.importers import import_coco
-    from llara_data.stages.annotate import annotate_shard
     from llara_data.stages.generate import generate_unit
 
     (tmp_path / "img").mkdir()
@@ -313,7 +312,7 @@ def test_check_covers_the_coco_action_datasets(tmp_path: Path) -> None:
     warehouse = tmp_path / "wh"
     summary = import_coco(tmp_path / "boxes.json", tmp_path / "img", Warehouse.at(warehouse), "run")
     attempt = Attempt(Warehouse.at(warehouse), ATTEMPT)
-    annotate_shard(summary.mcap_paths, attempt, "p0", "run")
+    annotate_files(summary.mcap_paths, attempt, "p0", "run")
     made = {name: generate_unit(name, attempt, {"p0": ""}, 0, "run")[0] for name in ("coco_rotation", "coco_put_on_top")}
     assert made == {"coco_rotation": 2, "coco_put_on_top": 1}
     assert check_warehouse(attempt) == []

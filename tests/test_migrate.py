@@ -57,7 +57,7 @@ def test_an_older_warehouse_is_read_but_not_written_until_migrated(old: Path) ->
     assert json.loads((old / MANIFEST).read_text())["format_version"] == 1
 
 
-def test_migrate_describes_the_warehouse_in_place_once_and_in_one_line(old: Path) -> None:
+def test_migrate_describes_the_warehouse_in_place_once_and_in_one_line(old: Path, prefect_server: dict[str, str]) -> None:
     before = json.loads((old / MANIFEST).read_text())
     migrated = llara("migrate", "--warehouse", str(old), cwd=old.parent)
     assert migrated.returncode == 0, migrated.stderr
@@ -80,10 +80,11 @@ def test_migrate_describes_the_warehouse_in_place_once_and_in_one_line(old: Path
     assert again.returncode == 0 and again.stdout.strip().endswith(nothing)
     assert _tree(old) == tree  # idempotent: not a byte changed
 
-    run = llara("run", "--episodes-per-task", "1", "--datasets", "inbc,loc", "--audit", "0", "--workers", "1",
-                "--warehouse", str(old), cwd=old.parent)  # fmt: skip
+    # a writer takes it again: the old episodes feed a new generate (no simulation involved,
+    # so this holds whatever the task code became since the fixture was made)
+    run = llara("generate", "--datasets", "inbc,loc", "--workers", "1", "--warehouse", str(old), cwd=old.parent)
     assert run.returncode == 0, run.stdout + run.stderr
-    assert "0 episodes simulated" in run.stdout  # the old recording is read back, not simulated again
+    assert "0 episodes simulated" in run.stdout and "Episodes:  1 " in run.stdout
     info = load_info(Warehouse.at(old))
     assert info["attempt"] == json.loads((old / MANIFEST).read_text())["attempt"] != before["attempt"]
     assert info["tables"]["runs"]["rows"] == 2

@@ -101,7 +101,7 @@ def test_worker_processes_and_a_dask_cluster_of_two_give_the_same_rows_as_one_wo
         assert read_table(Warehouse.at(tmp_path), name).equals(read_table(Warehouse.at(Path(config.warehouse)), name)), name
 
 
-def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path, monkeypatch) -> None:
+def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path, tmp_path_factory, monkeypatch) -> None:
     """`memory://` stands for an object store (no rename, no flock, reached only through
     fsspec); one worker, so the flow's tasks share the process that holds it."""
     from llara_data import storage
@@ -120,9 +120,10 @@ def test_a_warehouse_at_an_fsspec_url_gets_the_same_rows(run, harness, tmp_path,
     assert all(p.startswith("mcap/") for p in episodes.column("mcap_path").to_pylist())  # relative to the root
     assert composition(Warehouse.at(url)) == composition(Warehouse.at(config.warehouse))
     assert check_warehouse(Warehouse.at(url)) == []
-    with storage.local_copy(summary.recording) as recording:
-        verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
-        assert verify.returncode == 0, verify.stdout + verify.stderr
+    recording = tmp_path_factory.mktemp("verify") / "remote-audit.rrd"  # a local copy, for `rerun rrd verify`
+    recording.write_bytes(storage.read_bytes(summary.recording))
+    verify = subprocess.run([RERUN, "rrd", "verify", str(recording)], capture_output=True, text=True)
+    assert verify.returncode == 0, verify.stdout + verify.stderr
     exported = export_llava(Warehouse.at(url), "inbc", tmp_path / "remote")
     local = export_llava(Warehouse.at(config.warehouse), "inbc", tmp_path / "local")
     assert (exported.samples, exported.images) == (local.samples, local.images)

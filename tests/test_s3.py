@@ -24,6 +24,8 @@ from llara_data import storage
 from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.manifest import LOCK, WarehouseBusy, break_lock, writer_lock
 
+pytestmark = pytest.mark.usefixtures("prefect_server")  # end to end: commands run flows
+
 MOTO = Path(sys.executable).with_name("moto_server")
 CREDENTIALS = {
     "AWS_ACCESS_KEY_ID": "testing",

@@ -23,10 +23,11 @@ from llara_data.datasets.bc import (
     generate_bc,
     name_reference,
     option_variant,
+    text_move,
 )
 from llara_data.datasets.inputs import EpisodeTables, Row
 from llara_data.datasets.samples import Context
-from llara_data.datasets.spec import DatasetSpec
+from llara_data.datasets.spec import DatasetSpec, Evaluation
 from llara_data.text.templates import Templates
 
 NAME = "inbc"
@@ -70,6 +71,18 @@ def generate(episodes: Iterable[EpisodeTables], ctx: Context, history: bool = Tr
     return generate_steps(NAME, query, episodes, ctx, history, multi_step)
 
 
+def text_evaluation(query_of: Callable[[PolicyState, str], str], describe: str) -> Evaluation:
+    """How a policy is scored through inbc's or dinbc's form: the dataset's query ending in
+    the shared instruction, answers in LLaRA text."""
+    return Evaluation(
+        query=lambda state, _describe, instruction: query_of(state, instruction or ""),
+        read=text_move,
+        write=action_text,
+        describe=describe,
+        instruction_pool=INSTRUCTION_POOL,
+    )
+
+
 SPEC = DatasetSpec(
     name=NAME,
     generate=generate,
@@ -80,5 +93,5 @@ SPEC = DatasetSpec(
     audit_rank=10,
     pools=(INSTRUCTION_POOL,),
     variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
-    evaluable=True,
+    evaluation=text_evaluation(query, "names"),
 )

@@ -58,12 +58,6 @@ class PartRows:
         return {table: len(r) for table, r in self.rows.items()}
 
 
-def annotate_shard(mcap_paths: list[str], into: Tables, part: str, run_id: str, convention: str = "llara") -> dict[str, int]:
-    """Rows per table written for the shard (into a run's attempt, for its commit);
-    unreadable files become `rejects` rows."""
-    return _from_files(mcap_paths, into, run_id, convention).write(part)
-
-
 def _from_files(mcap_paths: list[str], into: Tables, run_id: str, convention: str) -> PartRows:
     rows = PartRows(into, run_id, convention)
     for path in mcap_paths:
@@ -95,8 +89,10 @@ def _rejects_part(part: str) -> str:
 
 
 def annotate_unit(mcap_paths: list[str], into: Tables, part: str, run_id: str, convention: str) -> tuple[dict[str, int], Work]:
-    """`annotate_shard`, skipped when the shard's MCAP files and the annotation code are
-    unchanged since the last commit; returns the row counts and the unit's key for the next run."""
+    """Write the shard's rows from its MCAP files (unreadable ones become `rejects` rows), into
+    the run's attempt for its commit; skipped when the shard's MCAP files and the annotation
+    code are unchanged since the last commit. Returns the row counts and the unit's key for
+    the next run."""
     name = f"annotate/{part}"
     code = annotate_code()
     key = annotate_key(mcap_paths, convention, code)

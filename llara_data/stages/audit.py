@@ -20,15 +20,15 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from llara_data import storage
+from llara_data.audit import DEFAULT_EPISODES
 from llara_data.audit.recording import AuditEpisode, dataset_sort_key, record_audit
 from llara_data.ids import stable_id, stable_seed
-from llara_data.record import read_episode
+from llara_data.record import read_cameras, read_episode
 from llara_data.warehouse.attempt import Tables
 from llara_data.warehouse.layout import Warehouse
 from llara_data.warehouse.parquet import read_table
 from llara_data.warehouse.tables import SCHEMAS
 
-DEFAULT_EPISODES = 3  # the sample size when neither a count nor an id is asked for
 MIN_ID_PREFIX = 4  # shortest id prefix accepted for --episode, as git takes short hashes
 
 LIST_IDS_HINT = 'llara-data sql "SELECT episode_id, task, partition, n_steps FROM episodes" --warehouse {warehouse}'
@@ -287,11 +287,12 @@ def make_audit(
         for e in chosen:
             eid = e["episode_id"]
             yield AuditEpisode(
-                episode=read_episode(files[eid]),
+                episode=read_episode(files[eid], keep_encoded=True),  # logged as the stored bytes
                 episode_id=eid,
                 boxes=boxes[eid],
                 actions=sorted(actions[eid], key=lambda r: r["step"]),
                 conversations=talks[eid],
+                cameras=read_cameras(files[eid]),
             )
 
     target = str(out) if out is not None else warehouse.audit_path(default_audit_name(ids, wanted_datasets))
