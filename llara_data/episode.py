@@ -74,6 +74,11 @@ class Action:
     pose1_position: tuple[float, float, float]
     pose1_rotation: tuple[float, float, float, float]  # xyzw
     moved_object_id: int | None = None  # simulator ground truth when known
+    # The pick and place points in the front image, normalised to [0, 1], when the source
+    # gives them (another robot's data, projected through its own camera); None: VIMA's
+    # mapping of the table-frame positions, which holds for the VIMA-Bench cameras only.
+    pick_xy: tuple[float, float] | None = None
+    place_xy: tuple[float, float] | None = None
 
 
 @dataclass

@@ -83,15 +83,16 @@ def _image_rows(
 
 def action_row(action: Action) -> dict[str, Any]:
     """The `actions`-table form of an action (positions, clockwise rotation, front-image
-    points). Evaluation writes its history from this too, so its queries match training's."""
+    points: the source's own when it gave them, else VIMA's mapping of the positions).
+    Evaluation writes its history from this too, so its queries match training's."""
     return {
         "step": action.step,
         "primitive": action.primitive,
         "pick_pos": list(action.pose0_position),
         "place_pos": list(action.pose1_position),
         "rotation_deg": clockwise_degrees(action.pose0_rotation, action.pose1_rotation),
-        "pick_xy": list(table_to_front_norm(*action.pose0_position[:2])),
-        "place_xy": list(table_to_front_norm(*action.pose1_position[:2])),
+        "pick_xy": list(action.pick_xy or table_to_front_norm(*action.pose0_position[:2])),
+        "place_xy": list(action.place_xy or table_to_front_norm(*action.pose1_position[:2])),
         "moved_object_id": action.moved_object_id,
     }
 

@@ -58,4 +58,5 @@ SPEC = DatasetSpec(
     audit_rank=120,
     pools=(NAME, INSTRUCTION_POOL),
     sources=(COCO_SOURCE,),
+    needs=("boxes",),
 )

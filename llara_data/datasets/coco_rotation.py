@@ -61,4 +61,5 @@ SPEC = DatasetSpec(
     audit_rank=130,
     pools=(NAME, INSTRUCTION_POOL),
     sources=(COCO_SOURCE,),
+    needs=("boxes",),
 )

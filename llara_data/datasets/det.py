@@ -42,4 +42,5 @@ SPEC = DatasetSpec(
     pools=(NAME,),
     sources=(*SIMULATED_AND_VIMA, "coco"),
     mixtures=MIXTURES,
+    needs=("boxes",),
 )

@@ -96,4 +96,5 @@ SPEC = DatasetSpec(
     rank=30,
     audit_rank=30,
     pools=(INSTRUCTION_POOL, DESCRIBE_POOL),
+    needs=("actions",),
 )

@@ -94,4 +94,5 @@ SPEC = DatasetSpec(
     pools=(INSTRUCTION_POOL,),
     variants={NO_HISTORY: partial(generate, history=False), SINGLE_STEP: partial(generate, multi_step=False)},
     evaluation=text_evaluation(query, "names"),
+    needs=("actions",),
 )

@@ -85,10 +85,18 @@ def generator(name: str) -> Generator:
     return found.variants[variant] if variant else found.generate
 
 
-def import_defaults(source: str) -> tuple[str, ...]:
-    """The datasets a run from `source` ("sim", "vima", "coco", "mcap") generates when
-    none are asked for."""
-    return tuple(s.name for s in specs() if source in s.sources)
+def import_defaults(source: str, has: Iterable[str] | None = None) -> tuple[str, ...]:
+    """The datasets a run from `source` ("sim", "vima", "coco", "mcap", "lerobot")
+    generates when none are asked for; with `has` (what the input's episodes hold, of
+    `spec.NEEDS`), only those whose needs it meets."""
+    held = None if has is None else set(has)
+    return tuple(s.name for s in specs() if source in s.sources and (held is None or set(s.needs) <= held))
+
+
+def left_out(source: str, has: Iterable[str]) -> dict[str, tuple[str, ...]]:
+    """The datasets of `source` an input holding only `has` cannot feed, with what each lacks."""
+    held = set(has)
+    return {s.name: tuple(n for n in s.needs if n not in held) for s in specs() if source in s.sources and not set(s.needs) <= held}
 
 
 def audit_order() -> tuple[str, ...]:

@@ -104,4 +104,5 @@ SPEC = DatasetSpec(
         read=token_reader(decode_table),
         write=writer(tokens),
     ),
+    needs=("actions", "workspace"),
 )

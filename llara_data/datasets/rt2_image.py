@@ -53,4 +53,5 @@ SPEC = DatasetSpec(
         read=token_reader(image_move),
         write=writer(tokens),
     ),
+    needs=("actions",),
 )

@@ -72,4 +72,5 @@ SPEC = DatasetSpec(
     audit_rank=100,
     pools=(NAME,),
     mixtures=("C", "D", "D*"),
+    needs=("boxes",),
 )

@@ -25,7 +25,11 @@ Generator = Callable[["Iterable[EpisodeTables]", "Context"], Iterator[Row]]
 # (a stored row, its episode, the run's describer) -> what is wrong with its answer (empty: nothing)
 Checker = Callable[[Row, "EpisodeTables", "Describer"], list[str]]
 Role = Literal["main", "auxiliary", "baseline", "action"]
-SIMULATED_AND_VIMA = ("sim", "vima", "mcap")  # sources whose episodes have actions
+SIMULATED_AND_VIMA = ("sim", "vima", "mcap", "lerobot")  # sources whose episodes have actions
+# What a dataset's samples are made of: pick-and-place steps, object boxes in the frames,
+# positions in VIMA's table frame. An import whose episodes lack one (another robot's
+# LeRobot dataset without boxes) is not given the datasets that need it.
+NEEDS = ("actions", "boxes", "workspace")
 # The paper's auxiliary configurations, in the order the mixtures are written: a main
 # dataset plus the auxiliary datasets whose spec names the configuration. "*": built from
 # trajectory frames only (no reference images).
@@ -69,6 +73,7 @@ class DatasetSpec:
     sources: tuple[str, ...] = SIMULATED_AND_VIMA  # the run sources whose default datasets include it
     mixtures: tuple[str, ...] = ()  # the auxiliary configurations (MIXTURES) it joins, as an auxiliary dataset
     evaluation: Evaluation | None = None  # how a policy is scored through its query and answer format
+    needs: tuple[str, ...] = ("actions", "boxes")  # what its samples are made of (NEEDS)
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.mixtures if m not in MIXTURES]
@@ -76,6 +81,8 @@ class DatasetSpec:
             raise ValueError(f"dataset {self.name!r} joins unknown mixtures {unknown}; known: {', '.join(MIXTURES)}")
         if self.mixtures and self.role != "auxiliary":
             raise ValueError(f"dataset {self.name!r} is {self.role}: only an auxiliary dataset joins mixtures")
+        if not set(self.needs) <= set(NEEDS):
+            raise ValueError(f"dataset {self.name!r} needs {self.needs}; known needs: {', '.join(NEEDS)}")
         if self.evaluation is not None and self.evaluation.describe not in (None, *DESCRIPTIONS):
             raise ValueError(f"dataset {self.name!r} describes reference images by {self.evaluation.describe!r}")
 

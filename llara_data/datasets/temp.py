@@ -76,4 +76,5 @@ SPEC = DatasetSpec(
     audit_rank=110,
     pools=(NAME,),
     mixtures=("D", "D*"),
+    needs=("boxes",),
 )

@@ -352,6 +352,8 @@ class _EpisodeReader:
             pose1_position=self.floats(message, "pose1_position", 3),
             pose1_rotation=self.floats(message, "pose1_rotation", 4),
             moved_object_id=self.field(message, "moved_object_id", int, topic, optional=True),
+            pick_xy=self.floats(message, "pick_xy", 2) if message.get("pick_xy") is not None else None,
+            place_xy=self.floats(message, "place_xy", 2) if message.get("place_xy") is not None else None,
         )
 
     def field(self, message: dict[str, Any], key: str, kind: type, topic: str, optional: bool = False) -> Any:

@@ -211,6 +211,11 @@ def _action_message(action: Action) -> dict[str, Any]:
         "pose1_position": _floats(action.pose1_position, 3, "pose1_position"),
         "pose1_rotation": _floats(action.pose1_rotation, 4, "pose1_rotation"),
         "moved_object_id": None if action.moved_object_id is None else int(action.moved_object_id),
+        **{
+            key: _floats(value, 2, key)
+            for key, value in (("pick_xy", action.pick_xy), ("place_xy", action.place_xy))
+            if value is not None
+        },
     }
 
 
