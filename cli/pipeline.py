@@ -113,6 +113,10 @@ def _add_import_sources(imp: argparse.ArgumentParser) -> None:
     mcap = imp_sub.add_parser("mcap", help="MCAP episode files with llara-data's topics (another warehouse's, or your own)")
     mcap.add_argument("inputs", nargs="+", metavar="FILE|DIR", help="MCAP files, or folders searched for *.mcap")
     _add_import_flags(mcap)
+    lerobot = imp_sub.add_parser("lerobot", help="a LeRobot dataset (v3.0 or v2.1): an export of ours, or another robot's with --mapping")
+    lerobot.add_argument("inputs", nargs=1, metavar="DIR", help="the dataset folder (meta/info.json, data/, videos/)")
+    lerobot.add_argument("--mapping", help="TOML file: camera, where pick and place come from, instruction, boxes")
+    _add_import_flags(lerobot)
 
 
 def _add_annotate_flags(annotate: argparse.ArgumentParser) -> None:
@@ -233,9 +237,31 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 def cmd_import(args: argparse.Namespace) -> int:
     """An import is a run whose episodes come from files instead of the simulator."""
+    if args.source == "lerobot":
+        _lerobot_datasets(args)
     if args.datasets is None:
         args.datasets = registry.import_defaults(args.source)
     return cmd_run(args)
+
+
+def _lerobot_datasets(args: argparse.Namespace) -> None:
+    """Check the mapping file (one line if it is wrong), and choose the datasets the input can
+    feed; say which were left out and why."""
+    from llara_data.importers.lerobot import capabilities
+    from llara_data.importers.lerobot_mapping import MappingError
+
+    try:
+        has = capabilities(args.inputs[0], args.mapping)
+    except MappingError as exc:
+        fail(str(exc))
+    if args.datasets is not None:
+        return
+    args.datasets = registry.import_defaults("lerobot", has)
+    missing = registry.left_out("lerobot", has)
+    if missing:
+        why = "; ".join(f"{', '.join(n for n, lack in missing.items() if lack == needs)} need {' and '.join(needs)}"
+                        for needs in dict.fromkeys(missing.values()))  # fmt: skip
+        print(f"  datasets  {', '.join(args.datasets)}; left out: {why}", flush=True)
 
 
 def cmd_annotate(args: argparse.Namespace) -> int:

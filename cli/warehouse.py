@@ -40,6 +40,13 @@ def _add_export_targets(export: argparse.ArgumentParser) -> None:
     hf.add_argument("--seed", type=int, default=0, help="seed of the train/validation split (default 0)")
     hf.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     hf.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
+    lerobot = export_sub.add_parser("lerobot", help="the episodes as a LeRobot dataset (v3.0: Parquet, MP4 videos, meta/)")
+    lerobot.add_argument("--out", type=Path, required=True, help="directory to create")
+    lerobot.add_argument("--images", action="store_true", help="store the frames as images in the data files, not as MP4 videos")
+    lerobot.add_argument("--validation", type=float, default=0.1, help="fraction of episodes held out (default 0.1)")
+    lerobot.add_argument("--seed", type=int, default=0, help="seed of the train/validation split (default 0)")
+    lerobot.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
+    lerobot.add_argument("--warehouse", type=warehouse_flag, default=DEFAULT_WAREHOUSE)
 
 
 def _add_check_flags(check: argparse.ArgumentParser) -> None:
@@ -138,6 +145,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     if args.target == "hf":
         return _export_hf(args)
+    if args.target == "lerobot":
+        return _export_lerobot(args)
     try:
         summary = export_llava(args.warehouse, args.dataset, args.out, args.aux_config, args.overwrite)
     except ExportError as exc:
@@ -165,6 +174,27 @@ def _export_hf(args: argparse.Namespace) -> int:
     print(f"{s['train']} train samples ({e['train']} episodes) and {s['validation']} validation samples "
           f"({e['validation']} episodes) in {len(summary.files)} Parquet shard(s) in {summary.out}")  # fmt: skip
     print(f'load with: datasets.load_dataset("{summary.out}")   (card: {summary.out / "README.md"})')
+    return 0
+
+
+def _export_lerobot(args: argparse.Namespace) -> int:
+    from llara_data.export.lerobot import ExportError, export_lerobot
+
+    try:
+        summary = export_lerobot(
+            args.warehouse, args.out, video=not args.images, validation=args.validation, seed=args.seed, overwrite=args.overwrite
+        )
+    except ExportError as exc:
+        fail(str(exc))
+    except OSError as exc:
+        fail(f"cannot write {args.out}: {exc.strerror or exc}")
+    e = summary.episodes
+    frames = "MP4 videos" if summary.video else "images in the data files"
+    print(f"{e['train']} train and {e['validation']} validation episodes, {summary.frames} frames, {summary.tasks} tasks "
+          f"({frames}) in {summary.out}")  # fmt: skip
+    for why, n in summary.left_out.items():
+        print(f"left out {n} episode(s): {why}")
+    print(f'load with: LeRobotDataset("<repo_id>", root="{summary.out}")   (card: {summary.out / "README.md"})')
     return 0
 
 

@@ -28,7 +28,7 @@ MAX_WORKERS = 4 * CORES  # more worker processes only contend for the cores (and
 DEFAULT_TASKS = ("visual_manipulation",)
 DEFAULT_DATASETS = registry.import_defaults("sim")  # the eleven of the paper
 RUNNERS = ("local", "dask")
-SOURCES = ("sim", "vima", "coco", "mcap", "warehouse")  # warehouse: redo stages over what it holds
+SOURCES = ("sim", "vima", "coco", "mcap", "lerobot", "warehouse")  # warehouse: redo stages over what it holds
 WAREHOUSE_STAGES = ("annotate", "generate")  # stages that can be redone over a warehouse alone
 BOX_CONVENTIONS = ("llara", "exact")
 IMPORT_SHARD_SIZE = 64  # imported episodes per unit of work
@@ -38,7 +38,7 @@ IMPORT_SHARD_SIZE = 64  # imported episodes per unit of work
 HOW_NOT_WHAT = ("warehouse", "workers", "runner", "dask_address", "audit_episodes", "code_version")
 # Settings added after run ids were first given out: they count only when set, so a
 # configuration that leaves them unset keeps its run id (and its rows' run_id).
-COUNT_WHEN_SET = ("subset",)
+COUNT_WHEN_SET = ("subset", "mapping")
 
 
 class ConfigError(ValueError):
@@ -81,6 +81,7 @@ class RunConfig(BaseModel):
     stage: Literal[("all", *WAREHOUSE_STAGES)] = "all"  # with source "warehouse": "annotate" or "generate", the one stage to redo
     inputs: Annotated[tuple[StrictStr, ...], BeforeValidator(_paths)] = ()  # import paths: VIMA folders or zips, or a COCO file
     images: Text | None = None  # the images folder of a COCO import
+    mapping: Text | None = None  # the mapping file of a LeRobot import of another robot's dataset
     tasks: Names = DEFAULT_TASKS
     episodes_per_task: Positive = 4
     seed: Count = 0
@@ -203,7 +204,7 @@ def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
     inputs = tuple(dict.fromkeys(str(Path(p).resolve()) for p in config.inputs))  # the same input once
     if config.source in ("sim", "warehouse"):
         if inputs:
-            raise ConfigError("inputs are for imports (llara-data import vima|coco|mcap)")
+            raise ConfigError("inputs are for imports (llara-data import vima|coco|mcap|lerobot)")
         return inputs
     if not inputs:
         raise ConfigError(f"nothing to import: give the {config.source} paths")
@@ -215,6 +216,10 @@ def _validate_inputs(config: RunConfig) -> tuple[str, ...]:
             raise ConfigError("a COCO import takes one annotations JSON file")
         if not config.images or not Path(config.images).is_dir():
             raise ConfigError(f"the images folder of a COCO import must exist, got {config.images!r}")
+    if config.source == "lerobot" and (len(inputs) != 1 or not Path(inputs[0]).is_dir()):
+        raise ConfigError("a LeRobot import takes one dataset folder")
+    if config.mapping is not None and (config.source != "lerobot" or not Path(config.mapping).is_file()):
+        raise ConfigError(f"--mapping is a LeRobot import's mapping file, and must exist: {config.mapping}")
     return inputs
 
 
@@ -245,4 +250,5 @@ def validate(config: RunConfig, known_tasks: dict[str, tuple[str, ...]], known_d
     if config.dask_address and config.runner != "dask":
         raise ConfigError("--address is for --runner dask")
     images = str(Path(config.images).resolve()) if config.images else None
-    return config.replace(tasks=tasks, inputs=inputs, images=images, workers=min(config.workers, MAX_WORKERS))
+    mapping = str(Path(config.mapping).resolve()) if config.mapping else None
+    return config.replace(tasks=tasks, inputs=inputs, images=images, mapping=mapping, workers=min(config.workers, MAX_WORKERS))
