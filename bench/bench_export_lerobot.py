@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
+
 import subprocess
 import sys
 import tempfile
@@ -21,7 +21,7 @@ from bench.common import machine, write_result
 
 TASKS = (
     "follow_order", "manipulate_old_neighbor", "novel_adj", "novel_noun", "pick_in_order_then_restore", "rearrange",
-    "rearrange_then_restore", "rotate", "same_shape", "same_texture", "scene_understanding", "twist", "visual_manipulation",
+    "rearrange_then_restore", "rotate", "same_shape", "scene_understanding", "sweep_without_exceeding", "twist", "visual_manipulation",
 )  # fmt: skip
 
 
